@@ -273,3 +273,22 @@ def test_error_while_moving_into_place_leaves_the_folder_as_it_was(tmp_path, mon
     monkeypatch.undo()
     assert [p.name for p in out.iterdir()] == ["report.html"]
     assert (out / "report.html").read_text(encoding="utf-8") == "the previous report"
+
+
+def test_report_compares_the_coil_models_and_includes_the_pid(built):
+    """The exact (eq. 11) and simplified (eq. 12) electromagnet models on the paper's five
+    cases, and the PID beside the other designs, with numbers behind the text."""
+    r = built["results"]
+    coils = r["coil_models"]
+    assert set(coils) == {"simplified", "exact"}
+    for model in coils.values():
+        assert len(model["cases"]) == 5
+        assert model["largest_real_pole_rest"] < 0
+    # linearised, the exact model only adds the decoupled common-mode poles: the slowest
+    # pole is the same
+    assert coils["exact"]["largest_real_pole_rest"] == pytest.approx(
+        coils["simplified"]["largest_real_pole_rest"], rel=1e-4)
+    assert "pid" in r["controllers"]
+    text = (built["dir"] / "report.html").read_text(encoding="utf-8")
+    assert "Electromagnet model: exact (eq. 11) vs simplified (eq. 12)" in text
+    assert 'src="coil_models.png"' in text

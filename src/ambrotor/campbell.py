@@ -45,7 +45,7 @@ import numpy as np
 from .errors import ConfigError
 from .models.layout import (
     P_A, P_B, P_OMEGA, S_I1, S_I2, S_I3, S_I4, S_PH, S_TH, S_VPH, S_VTH, S_VXC, S_VYC,
-    S_WPH, S_WTH, S_WXC, S_WYC, S_XC, S_YC,
+    N_STATES, S_WPH, S_WTH, S_WXC, S_WYC, S_XC, S_YC,
 )
 
 __all__ = [
@@ -66,6 +66,18 @@ X_ROWS = (S_WXC, S_XC, S_VXC, S_WTH, S_TH, S_VTH, S_I1, S_I2)
 Y_ROWS = (S_WYC, S_YC, S_VYC, S_WPH, S_PH, S_VPH, S_I3, S_I4)
 _C_XC = X_ROWS.index(S_XC)   # rows of the complex coordinates
 _C_TH = X_ROWS.index(S_TH)
+
+
+def plane_rows(n_states: int) -> tuple[np.ndarray, np.ndarray]:
+    """The x-plane and y-plane rows of a closed-loop matrix over ``n_states`` states:
+    :data:`X_ROWS`, :data:`Y_ROWS`, then, for each group of four extension states (coil-2
+    currents, filter states: axes xA, xB, yA, yB, see linear.closed_loop_matrix), the
+    x axes paired with the y axes of the same bearing."""
+    x, y = list(X_ROWS), list(Y_ROWS)
+    for g in range(N_STATES, n_states, 4):
+        x += [g, g + 1]
+        y += [g + 2, g + 3]
+    return np.array(x), np.array(y)
 
 _ISOTROPY_TOL = 1e-6      # relative anisotropy accepted as round-off of the Jacobian
 _REAL_TOL = 1e-7          # |Im| / |lambda| below this: a non-oscillating mode
@@ -107,16 +119,17 @@ def whirl_index(vector, eigenvalue, a: float, b: float) -> float:
 
 
 def complex_coordinates(A: np.ndarray) -> tuple[np.ndarray, float]:
-    """The 8 x 8 complex matrix of an isotropic 16-state rotor (module docstring).
+    """The m/2 x m/2 complex matrix of an isotropic m-state rotor (module docstring).
 
     Parameters
     ----------
-    A : ndarray, shape (16, 16)
-        Real closed-loop matrix, 1/s (and unit ratios of the states).
+    A : ndarray, shape (m, m)
+        Real closed-loop matrix, 1/s (and unit ratios of the states): m = 16, or 20/24
+        with extension states (:func:`plane_rows`).
 
     Returns
     -------
-    A_c : ndarray, shape (8, 8), complex
+    A_c : ndarray, shape (m/2, m/2), complex
         A_xx + j A_yx in the coordinates x_k + j y_k of :data:`X_ROWS`, :data:`Y_ROWS`.
     anisotropy : float
         Largest |A_yy - A_xx| and |A_xy + A_yx| entry relative to the entry's size: 0 for
@@ -128,7 +141,7 @@ def complex_coordinates(A: np.ndarray) -> tuple[np.ndarray, float]:
         If the matrix is not isotropic (the x and y planes differ beyond round-off).
     """
     A = np.asarray(A, dtype=float)
-    ix, iy = np.array(X_ROWS), np.array(Y_ROWS)
+    ix, iy = plane_rows(A.shape[0])
     Axx, Axy = A[np.ix_(ix, ix)], A[np.ix_(ix, iy)]
     Ayx, Ayy = A[np.ix_(iy, ix)], A[np.ix_(iy, iy)]
     # entry by entry, relative to the entry's own size (a 1 % stiffer x axis must show even
@@ -149,10 +162,11 @@ def complex_coordinates(A: np.ndarray) -> tuple[np.ndarray, float]:
 
 
 def _to_real(c: np.ndarray) -> np.ndarray:
-    """Complex-coordinate vectors (8, m) as 16-state vectors (X, Y) = (c, -j c)."""
-    v = np.zeros((16,) + c.shape[1:], dtype=complex)
-    v[np.array(X_ROWS)] = c
-    v[np.array(Y_ROWS)] = -1j * c
+    """Complex-coordinate vectors (m/2, k) as m-state vectors (X, Y) = (c, -j c)."""
+    ix, iy = plane_rows(2 * c.shape[0])
+    v = np.zeros((2 * c.shape[0],) + c.shape[1:], dtype=complex)
+    v[ix] = c
+    v[iy] = -1j * c
     return v
 
 
@@ -338,7 +352,8 @@ def campbell_from_matrices(matrix, speeds_rpm, a: float, b: float, *,
     Parameters
     ----------
     matrix : callable
-        ``matrix(omega)`` -> (16, 16) closed-loop matrix at spin speed omega (rad/s).
+        ``matrix(omega)`` -> (m, m) closed-loop matrix at spin speed omega (rad/s), m = 16
+        (or 20, 24 with extension states, see :func:`plane_rows`).
     speeds_rpm : array_like
         Increasing speeds, rpm.
     a, b : float
@@ -356,16 +371,17 @@ def campbell_from_matrices(matrix, speeds_rpm, a: float, b: float, *,
         raise ConfigError("speeds: need at least two increasing speeds >= 0 rpm")
     to_rad = math.pi / 30.0
     n = speeds.size
-    lam = np.empty((n, 8), dtype=complex)
-    index = np.empty((n, 8))
     max_re = np.empty(n)
     vec_prev = None
     shapes: list = []
     for i, s in enumerate(speeds):
         l, v, w = modal_analysis(matrix(s * to_rad), a, b)
         if i == 0:  # number the modes by shape, then size, forward before backward
-            found = [_shape(v[:, k], a, b) for k in range(8)]
-            order = sorted(range(8), key=lambda k: (found[k] != "cylindrical",
+            modes = l.size  # 8, or 10/12 with extension states
+            lam = np.empty((n, modes), dtype=complex)
+            index = np.empty((n, modes))
+            found = [_shape(v[:, k], a, b) for k in range(modes)]
+            order = sorted(range(modes), key=lambda k: (found[k] != "cylindrical",
                                                     round(abs(l[k]), 6), -l[k].imag))
             shapes = [found[k] for k in order]
         else:

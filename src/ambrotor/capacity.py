@@ -22,9 +22,8 @@ import numpy as np
 
 from .control import design_controller
 from .errors import ScenarioError
-from .linear import rotor_jacobians, static_equilibrium
-from .models.layout import N_STATES, P_FX, P_I_MAX, S_I1
-from .models.rotor import control_voltages
+from .linear import closed_loop_matrix, static_equilibrium
+from .models.layout import P_FX, P_I_MAX, S_I1
 from .scenarios import Scenario, pack_run
 
 __all__ = ["LoadCapacity", "load_margin", "max_static_load", "capacity_vs_bias", "confirm_load"]
@@ -83,10 +82,7 @@ def load_margin(p: np.ndarray):
     current = float(np.max(np.abs(y_eq[S_I1:S_I1 + 4])))
     if current >= p[P_I_MAX]:
         return False, "current limit", None, current
-    u = np.empty((4, 1))
-    control_voltages(y_eq.reshape(N_STATES, 1).copy(), p.reshape(-1, 1), u)
-    A, B, K = rotor_jacobians(p, y_eq, u[:, 0])
-    max_real = float(np.max(np.linalg.eigvals(A + B @ K).real))
+    max_real = float(np.max(np.linalg.eigvals(closed_loop_matrix(p, y_eq)).real))
     if max_real >= 0:
         return False, "unstable", max_real, current
     return True, "held", max_real, current

@@ -32,7 +32,7 @@ from .models.layout import (
     P_ECC, P_FX, P_FY, P_GAP, P_GX, P_GY, P_I0, P_I_FLOOR, P_I_MAX, P_INJ_AMP, P_INJ_AXIS,
     P_INJ_OMEGA, P_JA, P_JR, P_K0, P_K1, P_K2, P_K3, P_K4, P_KMAT, P_MASS, P_OMEGA, P_R,
     P_REF_PH, P_REF_TH, P_REF_XC, P_REF_YC, P_SENSOR_A, P_SENSOR_B, P_TORQUE_SIGN, P_U_MAX,
-    VARIANT_TORQUE_SIGN, derive_params,
+    P_COIL_EXACT, P_DERIV_RATE, VARIANT_TORQUE_SIGN, derive_params, extend_states,
 )
 from .scenarios import _DEFAULT_AMPLITUDE, BUILTIN_SCENARIOS, KINDS
 
@@ -92,7 +92,9 @@ class PackedCases:
     Attributes
     ----------
     p : ndarray, shape (N_PARAMS, N)
-    y0 : ndarray, shape (16, N)
+    y0 : ndarray, shape (ns, N)
+        Initial states; ns = layout.n_states(p): 16, or 24 where the exact coil model or
+        a derivative filter needs the extension rows.
     spec : ndarray, shape (N_SPEC, N)
     columns : dict
         The case inputs, each an array of N values (strings for scenario/axis/start).
@@ -192,16 +194,20 @@ def pack_cases(config, cases: dict, gains=None, design=None) -> PackedCases:
     if gains is not None:
         gains = np.asarray(gains, dtype=float)
         matrix = axis_gain_matrix(gains)
+        filter_rate = 0.0
+        if config.control.method == "pid":
+            filter_rate = (design or design_controller(config)).derivative_filter_rate
     else:
         design = design or design_controller(config)
         matrix = design.matrix
+        filter_rate = design.derivative_filter_rate
         gains = (np.asarray(design.gains, dtype=float) if design.gains is not None
                  else np.full(4, np.nan))
     gain_columns = [k for k in ("control.K1", "control.K2", "control.K3", "control.K4")
                     if k in cases]
-    if gain_columns and config.control.method != "state_feedback":
+    if gain_columns and config.control.method not in ("state_feedback", "pid"):
         raise ConfigError(f"{gain_columns[0]}: per-axis gains apply to control.method = "
-                          f"'state_feedback', not {config.control.method!r}")
+                          f"'state_feedback' or 'pid', not {config.control.method!r}")
     col = {k: (_numeric(k, cases[k], n) if k in cases else
                np.full(n, config_value(config, k, gains))) for k in CONFIG_KEYS}
     if "bearing.backup_clearance" not in cases and config.bearing.backup_clearance is None:
@@ -332,6 +338,8 @@ def pack_cases(config, cases: dict, gains=None, design=None) -> PackedCases:
     p[P_GX] = col["rotor.gravity_x"]
     p[P_GY] = col["rotor.gravity_y"]
     p[P_TORQUE_SIGN] = VARIANT_TORQUE_SIGN[config.model.variant]
+    p[P_COIL_EXACT] = 1.0 if config.model.coils == "exact" else 0.0
+    p[P_DERIV_RATE] = filter_rate
     p[P_CLEARANCE] = clearance
 
     coord = np.array([COORDINATES[a] for a in axis])
@@ -349,7 +357,7 @@ def pack_cases(config, cases: dict, gains=None, design=None) -> PackedCases:
 
     derive_params(p)
 
-    y0 = np.zeros((N_STATES, n))
+    y0 = extend_states(np.zeros((N_STATES, n)), p)
     loaded = (start == "equilibrium") & ((load != 0).any(axis=0)
                                          | (p[P_GX] != 0) | (p[P_GY] != 0))
     if loaded.any():
@@ -365,6 +373,9 @@ def pack_cases(config, cases: dict, gains=None, design=None) -> PackedCases:
     y0[coord[initial], cols[initial]] += amplitude[initial]
     impulse = kind == "impulse"
     y0[coord[impulse] + 1, cols[impulse]] += amplitude[impulse]
+    if initial.any() and y0.shape[0] > N_STATES:
+        # the filters start at what their sensors read (rate estimate 0)
+        y0[N_STATES:, initial] = extend_states(y0[:N_STATES, initial], p[:, initial])[N_STATES:]
     columns = {k: col[k] for k in CONFIG_KEYS}
     columns.update(scenario=names, kind=kind, axis=axis, amplitude=amplitude,
                    duration=duration, load_x=load[0], load_y=load[1], start=start)

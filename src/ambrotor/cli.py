@@ -69,6 +69,8 @@ def cmd_design(args) -> int:
             "closed_loop_poles": _pairs(d.closed_loop_poles), "source": d.source,
             "method": d.method, "design_mass": d.design_mass,
             "gain_matrix": d.matrix.tolist()}
+    if d.method == "pid":
+        data["derivative_filter_hz"] = d.derivative_filter_rate / (2 * math.pi)
     if d.requested_poles is not None:
         data["requested_poles"] = _pairs(d.requested_poles)
     if d.mode_gains is not None:
@@ -91,14 +93,18 @@ def cmd_design(args) -> int:
               f"K3 = {d.gains[2]:.5g} V s/m, K4 = {d.gains[3]:.5g} V/A")
     else:
         print(f"controller: {d.method} (gain matrix over the 16 sensor and current signals)")
+    if d.method == "pid":
+        print(f"derivative filter: {d.derivative_filter_rate / (2 * math.pi):.5g} Hz "
+              f"(1/tau = {d.derivative_filter_rate:.5g} 1/s)")
     if d.gains is not None:
-        print("closed-loop poles of the 1-DOF design loop [1/s]: "
+        loop = "with the derivative filter " if d.method == "pid" else ""
+        print(f"closed-loop poles of the 1-DOF design loop {loop}[1/s]: "
               + ", ".join(f"{p:.5g}" for p in d.closed_loop_poles))
     for name, poles in data["rotor_poles"].items():
         for label, values in poles.items():
             worst = max(v[0] for v in values)
-            print(f"16-state rotor, {name} design, {label}: largest real part {worst:.4g} 1/s "
-                  f"({'stable' if worst < 0 else 'UNSTABLE'})")
+            print(f"{len(values)}-state rotor, {name} design, {label}: largest real part "
+                  f"{worst:.4g} 1/s ({'stable' if worst < 0 else 'UNSTABLE'})")
     return 0
 
 
@@ -216,7 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
     common(p)
     p.add_argument("--json", action="store_true", help="print JSON")
     p.add_argument("--compare", action="store_true",
-                   help="also the Ackermann, modal and LQR designs' 16-state rotor poles")
+                   help="also the Ackermann, modal, LQR and PID designs' rotor poles")
     p.set_defaults(func=cmd_design)
 
     p = sub.add_parser("capacity", help="largest static load held stably")

@@ -179,6 +179,13 @@ class ControlConfig(_Section):
     each plane get their own gains, each placed by Ackermann's formula for ``overshoot`` and
     ``settling_time`` on the 1-DOF plant with the mode's equivalent mass per bearing.
 
+    ``method = "pid"``: a PID controller on each bearing axis's displacement, with the
+    derivative formed by a filtered differentiator s/(tau*s + 1) of the sensor signal
+    (``derivative_filter_hz`` = 1/(2*pi*tau)) instead of an ideal rate sensor, plus the
+    current feedback the voltage-driven coil needs: u = K1*int(x) + K2*x + K3*D(x) + K4*i.
+    Gains as for ``state_feedback`` (given, or placed by Ackermann for the ideal rate; the
+    filter's effect shows in the closed-loop poles ``ambrotor design`` reports).
+
     ``method = "lqr"``: linear-quadratic regulator (python-control) on the 16-state rotor
     linearised at ``design_speed_rpm``, with Bryson weights: 1/max^2 of ``lqr_state_max``
     (integral, displacement, rate, current of each coordinate) and of ``lqr_voltage_max``.
@@ -196,9 +203,11 @@ class ControlConfig(_Section):
         times the real part of the dominant pair.
     design_mass : float, optional
         Mass of the 1-DOF design plant, kg; default the rotor mass (as the paper does).
+    derivative_filter_hz : float, optional
+        ``pid`` only: cut-off of the derivative filter, Hz (default 1000 Hz).
     """
 
-    method: Literal["state_feedback", "modal", "lqr"] = "state_feedback"
+    method: Literal["state_feedback", "modal", "lqr", "pid"] = "state_feedback"
     gains: Optional[Annotated[list[Finite], Field(min_length=4, max_length=4)]] = None
     overshoot: Optional[Annotated[float, Field(gt=0, lt=1, allow_inf_nan=False)]] = None
     settling_time: Optional[Positive] = None
@@ -209,9 +218,13 @@ class ControlConfig(_Section):
         1e-6, 1e-5, 1e-2, 1.0]
     lqr_voltage_max: Positive = 20.0
     design_speed_rpm: NonNegative = 0.0
+    derivative_filter_hz: Optional[Positive] = None
 
     @model_validator(mode="after")
     def _one_way_to_gains(self):
+        if self.derivative_filter_hz is not None and self.method != "pid":
+            raise ValueError(f"control.derivative_filter_hz: applies to method 'pid', not "
+                             f"{self.method!r}")
         if self.method == "lqr":
             if self.gains is not None or self.overshoot is not None:
                 raise ValueError("control: method 'lqr' takes lqr_state_max and "
@@ -310,9 +323,15 @@ class ModelConfig(_Section):
         ``consistent`` uses the tilt moment derived from the kinematics of eq. 23
         (design.md section 2.1); ``paper_torque_sign`` keeps the sign printed in eqs.
         21c/21d, which makes every tilt disturbance grow.
+    coils : {"simplified", "exact"}
+        ``simplified``: the electromagnet pair of eq. 12 (coil 2 carries I0 - i, one
+        circuit per axis: the paper's 16 states). ``exact``: eq. 11, both coils of every
+        pair with their own circuit (the differential drive gives coil 2 the bias voltage
+        minus the control voltage): eight circuits, 20 states.
     """
 
     variant: Literal["consistent", "paper_torque_sign"] = "consistent"
+    coils: Literal["simplified", "exact"] = "simplified"
 
 
 class SimulationConfig(_Section):

@@ -1,7 +1,7 @@
 """Compiled time integrators of the rotor model.
 
-The integrators never see the physics: they call :func:`ambrotor.models.rotor.plant_rhs`
-and :func:`~ambrotor.models.rotor.control_voltages` on blocks of runs (columns), and
+The integrators never see the physics: they call :func:`ambrotor.models.rotor.plant_rhs_flat`
+and :func:`~ambrotor.models.rotor.control_voltages_flat` on blocks of runs (columns), and
 :mod:`ambrotor.metrics` after each output sample.
 
 * :func:`rk4_block` - classical Runge-Kutta with a fixed step ``dt`` split into ``substeps``;
@@ -24,7 +24,13 @@ How the code is compiled (it decides both the speed and the compile time):
   of the arrays passed around, so their callers allocate the work arrays, each a separate
   allocation so that the compiler can tell them apart and vectorise the loops over runs;
 * the batch integrates blocks of :data:`BLOCK` runs in lock-step (SIMD across runs) and
-  spreads the blocks over the cores.
+  spreads the blocks over the cores;
+* two state layouts: the 16 states of eq. 24, and 24 rows with the extension states
+  (coil-2 currents, derivative filters; see :mod:`ambrotor.models.layout`). The kernels
+  take the layout as an argument ``ext`` that is always a constant where they are called
+  (the entries called from Python come in pairs, ``*_base``/``*_ext``), so numba compiles
+  each for the literal value it meets: a program that never uses the extension never
+  compiles it, and the 16-row code has no trace of it.
 """
 
 from __future__ import annotations
@@ -39,7 +45,8 @@ from ._jit import JIT, JIT_INLINE, JIT_KERNEL, not_finite
 
 from . import metrics
 from .models.layout import (
-    N_STATES, P_A, P_B, P_CLEARANCE, P_SENSOR_A, P_SENSOR_B, P_U_MAX, S_PH, S_TH, S_XC, S_YC,
+    N_STATES, N_STATES_EXT, P_A, P_B, P_CLEARANCE, P_SENSOR_A, P_SENSOR_B, P_U_MAX, S_PH,
+    S_TH, S_XC, S_YC,
 )
 from .models.rotor import (
     control_voltages_flat, control_voltages_flat_call, plant_rhs_flat, unbalance_phase_flat,
@@ -73,8 +80,8 @@ DOPRI5_D = np.array([-12715105075 / 11282082432, 0.0, 87487479700 / 32700410799,
                      -10690763975 / 1880347072, 701980252875 / 199316789632,
                      -1453857185 / 822651844, 69997945 / 29380423])
 
-DOPRI5_WORK = 3 * N_STATES + 12
-"""Length of the DOPRI5 work array (besides the stage derivatives K)."""
+DOPRI5_WORK_EXTRA = 12
+"""Length of the DOPRI5 work array (besides the stage derivatives K) beyond 3 states."""
 
 DOPRI5_H_STUCK = 1e-10
 """s: a DOPRI5 step this short that still fails is stuck (at the singular gap)."""
@@ -84,14 +91,17 @@ PHASE_RESYNC = 128
 
 
 @njit(**JIT_KERNEL)
-def _rk4_step(y, p, meas, u, sampled, h, ph, rot, phs, kst, incr, ytmp, frozen, n):
+def _rk4_step(y, p, meas, u, sampled, h, ph, rot, phs, kst, incr, ytmp, frozen, n, ext):
     """One RK4 step of length ``h`` of a block of ``n`` runs, in place: the physics
-    (:func:`_stage`, inlined once in the loop over the four stages) compiled once for
-    every block width, and called once per step. ``ph`` (12n) holds the phases at the
-    start, middle and end of the step; the start's are given, the others follow by the
-    rotation ``rot`` and the end's become the next start's. Runs whose ``frozen`` flag is
-    0 keep their state."""
-    size = N_STATES * n
+    (:func:`_stage`, inlined once in the loop over the four stages) compiled as a function
+    of its own, called once per step. ``ext`` (a constant where the kernels call it, so
+    that each state layout gets its own compiled copy): the states have the extension rows
+    (N_STATES_EXT per run) or not (N_STATES). ``ph`` (12n) holds the phases at the start,
+    middle and end of the step; the start's are given, the others follow by the rotation
+    ``rot`` and the end's become the next start's. Runs whose ``frozen`` flag is 0 keep
+    their state."""
+    ns = N_STATES_EXT if ext else N_STATES
+    size = ns * n
     ph1 = ph[:4 * n]
     ph2 = ph[4 * n:8 * n]
     ph3 = ph[8 * n:]
@@ -107,11 +117,11 @@ def _rk4_step(y, p, meas, u, sampled, h, ph, rot, phs, kst, incr, ytmp, frozen, 
         row = 4 * n * (0 if stage == 0 else (1 if stage < 3 else 2))
         for j in range(4 * n):
             phs[j] = ph[row + j]
-        _stage_inline(phs, ytmp, p, meas, u, sampled, kst, n)
+        _stage_inline(phs, ytmp, p, meas, u, sampled, kst, n, ext)
         w = RK4_WEIGHT[stage] * h
         for j in range(size):
             incr[j] += w * kst[j]
-    for j in range(N_STATES):
+    for j in range(ns):
         for k in range(n):
             m = j * n + k
             y[m] = y[m] + incr[m] if frozen[k] != 0.0 else y[m]
@@ -120,14 +130,14 @@ def _rk4_step(y, p, meas, u, sampled, h, ph, rot, phs, kst, incr, ytmp, frozen, 
 
 
 @njit(**JIT_KERNEL)
-def _stage(phase, y, p, meas, u, sampled, dy, n):
+def _stage(phase, y, p, meas, u, sampled, dy, n, ext):
     """One right-hand-side evaluation of a block of ``n`` runs (the controller too, unless
-    it is sampled). Compiled once as a function of its own for DOPRI5, and inlined once into
-    :func:`_rk4_step`: the two places the physics is compiled into the integrators, each
-    shared by every block width; the loops over the runs inside vectorise for any ``n``."""
+    it is sampled). Compiled as a function of its own for DOPRI5, and inlined once into
+    :func:`_rk4_step`: the two places the physics is compiled into the integrators; the
+    loops over the runs inside vectorise for any ``n``. ``ext`` as in :func:`_rk4_step`."""
     if not sampled:
-        control_voltages_flat(phase, y, p, meas, u, n)
-    plant_rhs_flat(phase, y, u, p, dy, n)
+        control_voltages_flat(phase, y, p, meas, u, n, ext)
+    plant_rhs_flat(phase, y, u, p, meas, dy, n, ext)
 
 
 _stage_inline = njit(**JIT_INLINE)(_stage.py_func)
@@ -158,7 +168,7 @@ def _record(i, y, u, p, rec_y, rec_u, n):
     voltages the amplifier applies (the commanded ones, limited to +-u_max)."""
     if i < rec_y.shape[0]:
         u_max = p[P_U_MAX * n]
-        for j in range(N_STATES):
+        for j in range(rec_y.shape[1]):
             rec_y[i, j] = y[j * n]
         for j in range(4):
             rec_u[i, j] = min(max(u[j * n], -u_max), u_max)
@@ -232,12 +242,13 @@ RK4_WEIGHT = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 
 @njit(**JIT_INLINE)
 def _rk4_core(y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u,
-              work):
+              work, ext):
     """Fixed-step RK4 of a block of ``n`` runs on flattened arrays (see rk4_block).
 
     The sample loop around :func:`_rk4_step` (the physics, called once per step): the
     sampled controller, sensor errors, metrics and recording once per sample. Inlined into
-    the single-run and block kernels.
+    the single-run and block kernels. ``ext``: the state layout, a constant (see
+    :func:`_rk4_step`).
     """
     h = dt / substeps
     # work (see _rk4_work): separate arrays, so that the compiler can tell them apart and
@@ -256,7 +267,7 @@ def _rk4_core(y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y, 
     metrics.init_flat(acc, n)
     if not (sampled and delayed):
         # (with a computation delay nothing is computed yet: the amplifier holds the bias)
-        control_voltages_flat_call(ph1, y, p, meas, u, n)
+        control_voltages_flat_call(ph1, y, p, meas, u, n, ext)
     _update(0.0, dt, y, p, spec, acc, n)
     _record(0, y, u, p, rec_y, rec_u, n)
     step = 0
@@ -271,7 +282,7 @@ def _rk4_core(y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y, 
             if delayed:
                 for j in range(4 * n):
                     u[j] = u_next[j]
-            control_voltages_flat_call(ph1, y, p, meas, u_next, n)
+            control_voltages_flat_call(ph1, y, p, meas, u_next, n, ext)
             if not delayed:
                 for j in range(4 * n):
                     u[j] = u_next[j]
@@ -283,9 +294,10 @@ def _rk4_core(y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y, 
             if step % PHASE_RESYNC == 0:
                 unbalance_phase_flat(step * h, p, ph1, n)
             step += 1
-            _rk4_step(y, p, meas, u, sampled, h, ph, rot, phs, kst, incr, ytmp, frozen, n)
+            _rk4_step(y, p, meas, u, sampled, h, ph, rot, phs, kst, incr, ytmp, frozen, n,
+                      ext)
         if recording and not sampled:
-            control_voltages_flat_call(ph1, y, p, meas, u, n)
+            control_voltages_flat_call(ph1, y, p, meas, u, n, ext)
         t1 = (i + 1) * dt
         _update(t1, t1 + dt, y, p, spec, acc, n)
         _record(i + 1, y, u, p, rec_y, rec_u, n)
@@ -293,14 +305,22 @@ def _rk4_core(y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y, 
             break
 
 
-@njit(**JIT)
+def _has_ext_rows(y) -> bool:
+    """Whether state array ``y`` (rows, M) has the extension rows; other row counts are
+    refused (a compiled kernel would read past them)."""
+    if y.shape[0] not in (N_STATES, N_STATES_EXT):
+        raise ValueError(f"states: {y.shape[0]} rows; expected {N_STATES} or {N_STATES_EXT}")
+    return y.shape[0] == N_STATES_EXT
+
+
 def rk4_block(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u):
     """Integrate a block of runs with fixed-step RK4 from t = 0.
 
     Parameters
     ----------
-    y : ndarray, shape (16, M)
-        Initial states (C-contiguous); overwritten with the final (or touchdown) states.
+    y : ndarray, shape (ns, M)
+        Initial states (C-contiguous; ns = N_STATES, or N_STATES_EXT with the extension
+        rows); overwritten with the final (or touchdown) states.
     p : ndarray, shape (N_PARAMS, M)
         Parameters of each run.
     spec : ndarray, shape (N_SPEC, M)
@@ -319,13 +339,35 @@ def rk4_block(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec
         range, seed (see the ``C_*`` indices); ignored for continuous control.
     acc : ndarray, shape (N_ACC, M)
         Metric accumulators, initialised here.
-    rec_y, rec_u : ndarray, shape (n_rec, 16) and (n_rec, 4)
+    rec_y, rec_u : ndarray, shape (n_rec, ns) and (n_rec, 4)
         Recorded states and voltages of the first run at every sample (n_rec may be 0).
     """
+    entry = _rk4_columns_ext if _has_ext_rows(y) else _rk4_columns_base
+    entry(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u)
+
+
+# The kernels called from Python come in pairs, one per state layout, each passing its
+# layout (``ext``) on as a constant: numba then compiles each function below them for
+# that literal value, so a program compiles only the layout it uses, with the other's
+# branches folded away. (A Python bool passed in would be a run-time value.)
+@njit(**JIT)
+def _rk4_columns_base(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u):
+    _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u, False)
+
+
+@njit(**JIT)
+def _rk4_columns_ext(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u):
+    _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u, True)
+
+
+@njit(**JIT_INLINE)
+def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u, ext):
+    """:func:`rk4_block` for the state layout ``ext`` (a constant)."""
     # One run at a time, compiled for a block width of exactly one (the batch has its own
     # copy for BLOCK runs); only the first run is recorded.
-    work = _rk4_work(1)
-    yk = np.empty(N_STATES)
+    ns = y.shape[0]
+    work = _rk4_work(1, ns)
+    yk = np.empty(ns)
     pk = np.empty(p.shape[0])
     sk = np.empty(spec.shape[0])
     acck = np.empty(acc.shape[0])
@@ -335,47 +377,50 @@ def rk4_block(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec
         sk[:] = spec[:, k]
         n_rec = rec_y.shape[0] if k == 0 else 0
         _rk4_single(yk, pk, sk, acck, n_samples, dt, substeps, sampled, ctl, rec_y[:n_rec],
-                    rec_u[:n_rec], work)
+                    rec_u[:n_rec], work, ext)
         y[:, k] = yk
         acc[:, k] = acck
 
 
 @njit(**JIT)
-def _rk4_work(n):
-    """Work arrays of :func:`_rk4_core` for a block of ``n`` runs: stage derivative,
-    increment and stage state (16n each), held and next voltages, measurement errors (4n),
-    phases at the start, middle and end of a step (12n), the stage's phases, the rotation
-    by half a step (4n), frozen flags (n)."""
-    size = N_STATES * n
+def _rk4_work(n, ns):
+    """Work arrays of :func:`_rk4_core` for a block of ``n`` runs of ``ns`` states: stage
+    derivative, increment and stage state (ns*n each), held and next voltages, measurement
+    errors (4n), phases at the start, middle and end of a step (12n), the stage's phases,
+    the rotation by half a step (4n), frozen flags (n)."""
+    size = ns * n
     return (np.empty(size), np.empty(size), np.empty(size), np.empty(4 * n), np.empty(4 * n),
             np.empty(4 * n), np.empty(12 * n), np.empty(4 * n), np.empty(4 * n), np.empty(n))
 
 
 @njit(**JIT_KERNEL)
-def _rk4_single(y, p, spec, acc, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u, work):
+def _rk4_single(y, p, spec, acc, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u, work,
+                ext):
     """:func:`_rk4_core` for one run (flat arrays); no reference counting (see _jit)."""
-    _rk4_core(y, p, spec, acc, 1, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u, work)
+    _rk4_core(y, p, spec, acc, 1, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u, work,
+              ext)
 
 
 @njit(**JIT_KERNEL)
 def _rk4_block_kernel(y, p, spec, acc, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u,
-                      work):
+                      work, ext):
     """:func:`_rk4_core` for a block of exactly BLOCK runs (rec_y, rec_u: empty)."""
     _rk4_core(y, p, spec, acc, BLOCK, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u,
-              work)
+              work, ext)
 
 
 @njit(**JIT_INLINE)
 def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec_u, stats,
-                 K, work):
+                 K, work, ext):
     """Adaptive Dormand-Prince 5(4) of one run on flattened arrays (see dopri5_run).
 
     One inlined copy of the right-hand side serves the seven stages; the first stage is
     evaluated in the same loop when it cannot be taken from the last one (the start, and a
-    sample instant of a sampled controller, where the held voltage changes).
+    sample instant of a sampled controller, where the held voltage changes). ``ext``: the
+    state layout, a constant (see :func:`_rk4_step`).
     """
-    n_states = N_STATES
-    # K (7, 16): the stage derivatives; work (DOPRI5_WORK): stage, new and output states,
+    n_states = y.shape[0]
+    # K (7, n_states): the stage derivatives; work (DOPRI5_WORK): stage, new and output states,
     # phases, voltages, measurement errors
     ytmp = work[:n_states]
     ynew = work[n_states:2 * n_states]
@@ -388,7 +433,7 @@ def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec
         meas[j] = 0.0
     metrics.init_flat(acc, 1)
     unbalance_phase_flat(0.0, p, phase, 1)
-    control_voltages_flat_call(phase, y, p, meas, u, 1)
+    control_voltages_flat_call(phase, y, p, meas, u, 1, ext)
     _update(0.0, dt, y, p, spec, acc, 1)
     _record(0, y, u, p, rec_y, rec_u, 1)
     t_end = n_samples * dt
@@ -409,7 +454,7 @@ def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec
                     acc_s += h * DOPRI5_A[s, r] * K[r, j]
                 ytmp[j] = acc_s
             unbalance_phase_flat(t + DOPRI5_C[s] * h, p, phase, 1)
-            _stage(phase, ytmp, p, meas, u, sampled, K[s], 1)
+            _stage(phase, ytmp, p, meas, u, sampled, K[s], 1, ext)
         evals += 7 - first_stage
         first_stage = 1
         err = 0.0
@@ -474,7 +519,7 @@ def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec
                     yout[j] = y[j] + theta * (ydiff + th1 * (bspl + theta * (r4 + th1 * h * r5)))
             if not sampled and _recorded(rec_y, n_out):
                 unbalance_phase_flat(n_out * dt, p, phase, 1)
-                control_voltages_flat_call(phase, yout, p, meas, u, 1)
+                control_voltages_flat_call(phase, yout, p, meas, u, 1, ext)
             _update(n_out * dt, (n_out + 1) * dt, yout, p, spec, acc, 1)
             _record(n_out, yout, u, p, rec_y, rec_u, 1)
             n_out += 1
@@ -490,7 +535,7 @@ def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec
         if sampled and crossed:
             # A sample instant: the controller reads the state; stage 1 is evaluated anew.
             unbalance_phase_flat(t, p, phase, 1)
-            control_voltages_flat_call(phase, y, p, meas, u, 1)
+            control_voltages_flat_call(phase, y, p, meas, u, 1, ext)
             first_stage = 0
         factor = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
         h *= factor
@@ -538,7 +583,6 @@ def _recorded(rec_y, i):
     return i < rec_y.shape[0]
 
 
-@njit(**JIT)
 def dopri5_run(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats):
     """Integrate one run (M = 1) with adaptive Dormand-Prince 5(4).
 
@@ -549,36 +593,54 @@ def dopri5_run(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u
     relative and in state units) and ``stats`` (output: accepted steps, rejected steps,
     right-hand-side evaluations).
     """
+    entry = _dopri5_2d_ext if _has_ext_rows(y) else _dopri5_2d_base
+    entry(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats)
+
+
+@njit(**JIT_INLINE)
+def _dopri5_2d(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats, ext):
+    """:func:`dopri5_run` for the state layout ``ext`` (a constant)."""
     _dopri5_kernel(y.reshape(-1), p.reshape(-1), spec.reshape(-1), acc.reshape(-1), n_samples,
-                   dt, sampled, rtol, atol, rec_y, rec_u, stats, np.empty((7, N_STATES)),
-                   np.empty(DOPRI5_WORK))
+                   dt, sampled, rtol, atol, rec_y, rec_u, stats, np.empty((7, y.shape[0])),
+                   np.empty(3 * y.shape[0] + DOPRI5_WORK_EXTRA), ext)
+
+
+@njit(**JIT)
+def _dopri5_2d_base(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats):
+    _dopri5_2d(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats, False)
+
+
+@njit(**JIT)
+def _dopri5_2d_ext(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats):
+    _dopri5_2d(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats, True)
 
 
 @njit(**JIT_KERNEL)
 def _dopri5_kernel(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec_u, stats,
-                   K, work):
+                   K, work, ext):
     """:func:`_dopri5_core` without reference counting (see _jit)."""
     _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec_u, stats,
-                 K, work)
+                 K, work, ext)
 
 
 @njit(**JIT)
-def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out):
+def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out, ext):
     """RK4 of runs lo .. lo+BLOCK-1 of a batch, as one block of constant width BLOCK.
 
     The block is copied into contiguous flat arrays (the tail padded with copies of the last
     run, whose results are dropped), so the compiler sees constant strides and vectorises
-    across the runs of the block.
+    across the runs of the block. ``ext``: the state layout, a constant.
     """
     N = y0.shape[1]
+    ns = y0.shape[0]
     n_params = p.shape[0]
-    yb = np.empty(N_STATES * BLOCK)
+    yb = np.empty(ns * BLOCK)
     pb = np.empty(n_params * BLOCK)
     sb = np.empty(metrics.N_SPEC * BLOCK)
     n_here = 0
     for k in range(BLOCK):
         src = min(lo + k, N - 1)
-        for j in range(N_STATES):
+        for j in range(ns):
             yb[j * BLOCK + k] = y0[j, src]
         for j in range(n_params):
             pb[j * BLOCK + k] = p[j, src]
@@ -588,7 +650,7 @@ def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out
     acc = np.empty(metrics.N_ACC * BLOCK)
     ob = np.empty(metrics.N_INDICES * BLOCK)
     _rk4_block_kernel(yb, pb, sb, acc, min(n_here, n_samples), dt, substeps, sampled, ctl,
-                      np.empty((0, N_STATES)), np.empty((0, 4)), _rk4_work(BLOCK))
+                      np.empty((0, ns)), np.empty((0, 4)), _rk4_work(BLOCK, ns), ext)
     metrics.finalize_flat(sb, acc, ob, BLOCK)
     for k in range(min(BLOCK, N - lo)):
         for j in range(metrics.N_INDICES):
@@ -596,16 +658,19 @@ def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out
 
 
 @njit(**JIT)
-def _dopri5_single(y0, p, spec, i, n_samples, dt, sampled, rtol, atol, out):
-    """DOPRI5 of run ``i`` of a batch; indices into column ``i`` of ``out``."""
-    y = np.ascontiguousarray(y0[:, i]).reshape(N_STATES, 1)
+def _dopri5_single(y0, p, spec, i, n_samples, dt, sampled, rtol, atol, out, ext):
+    """DOPRI5 of run ``i`` of a batch (state layout ``ext``, a constant); indices into
+    column ``i`` of ``out``."""
+    y = np.ascontiguousarray(y0[:, i]).reshape(y0.shape[0], 1)
     pb = np.ascontiguousarray(p[:, i]).reshape(-1, 1)
     sb = np.ascontiguousarray(spec[:, i]).reshape(-1, 1)
     n_here = min(int(math.ceil(spec[metrics.SP_T_END, i] / dt - 1e-9)), n_samples)
     acc = np.empty((metrics.N_ACC, 1))
     ob = np.empty((metrics.N_INDICES, 1))
-    dopri5_run(y, pb, sb, n_here, dt, sampled, rtol, atol, acc, np.empty((0, N_STATES)),
-               np.empty((0, 4)), np.zeros(3))
+    ns = y0.shape[0]
+    _dopri5_kernel(y.reshape(-1), pb.reshape(-1), sb.reshape(-1), acc.reshape(-1), n_here, dt,
+                   sampled, rtol, atol, np.empty((0, ns)), np.empty((0, 4)), np.zeros(3),
+                   np.empty((7, ns)), np.empty(3 * ns + DOPRI5_WORK_EXTRA), ext)
     metrics.finalize(sb, acc, ob)
     for j in range(metrics.N_INDICES):
         out[j, i] = ob[j, 0]
@@ -616,8 +681,8 @@ def run_batch(y0, p, spec, n_samples, dt, substeps, sampled, ctl, method, rtol, 
 
     Parameters
     ----------
-    y0 : ndarray, shape (16, N)
-        Initial states (left untouched).
+    y0 : ndarray, shape (ns, N)
+        Initial states (left untouched; ns as :func:`rk4_block`).
     p : ndarray, shape (N_PARAMS, N)
     spec : ndarray, shape (N_SPEC, N)
     n_samples : int
@@ -636,22 +701,40 @@ def run_batch(y0, p, spec, n_samples, dt, substeps, sampled, ctl, method, rtol, 
     The two methods are separate compiled kernels, so a program that uses one never
     compiles the other.
     """
+    ext = _has_ext_rows(y0)
     if method == 0:
-        _run_batch_rk4(y0, p, spec, n_samples, dt, substeps, sampled, ctl, out)
+        entry = _run_batch_rk4_ext if ext else _run_batch_rk4
+        entry(y0, p, spec, n_samples, dt, substeps, sampled, ctl, out)
     else:
-        _run_batch_dopri5(y0, p, spec, n_samples, dt, sampled, rtol, atol, out)
+        entry = _run_batch_dopri5_ext if ext else _run_batch_dopri5
+        entry(y0, p, spec, n_samples, dt, sampled, rtol, atol, out)
 
 
 @njit(parallel=True, **JIT)
 def _run_batch_rk4(y0, p, spec, n_samples, dt, substeps, sampled, ctl, out):
     """RK4 of every run of a batch, blocks of BLOCK runs spread over the cores."""
-    N = y0.shape[1]
-    for blk in prange((N + BLOCK - 1) // BLOCK):
-        _rk4_fixed_block(y0, p, spec, blk * BLOCK, n_samples, dt, substeps, sampled, ctl, out)
+    for blk in prange((y0.shape[1] + BLOCK - 1) // BLOCK):
+        _rk4_fixed_block(y0, p, spec, blk * BLOCK, n_samples, dt, substeps, sampled, ctl, out,
+                         False)
+
+
+@njit(parallel=True, **JIT)
+def _run_batch_rk4_ext(y0, p, spec, n_samples, dt, substeps, sampled, ctl, out):
+    """:func:`_run_batch_rk4` for the extended state layout."""
+    for blk in prange((y0.shape[1] + BLOCK - 1) // BLOCK):
+        _rk4_fixed_block(y0, p, spec, blk * BLOCK, n_samples, dt, substeps, sampled, ctl, out,
+                         True)
 
 
 @njit(parallel=True, **JIT)
 def _run_batch_dopri5(y0, p, spec, n_samples, dt, sampled, rtol, atol, out):
     """DOPRI5 of every run of a batch, one run per task, spread over the cores."""
     for i in prange(y0.shape[1]):
-        _dopri5_single(y0, p, spec, i, n_samples, dt, sampled, rtol, atol, out)
+        _dopri5_single(y0, p, spec, i, n_samples, dt, sampled, rtol, atol, out, False)
+
+
+@njit(parallel=True, **JIT)
+def _run_batch_dopri5_ext(y0, p, spec, n_samples, dt, sampled, rtol, atol, out):
+    """:func:`_run_batch_dopri5` for the extended state layout."""
+    for i in prange(y0.shape[1]):
+        _dopri5_single(y0, p, spec, i, n_samples, dt, sampled, rtol, atol, out, True)

@@ -14,9 +14,9 @@ import numpy as np
 
 from .magnet import MagnetConstants
 from .models.layout import (
-    N_KMAT, N_STATES, P_A, P_B, P_GAP, P_I0, P_JA, P_JR, P_K0, P_KMAT, P_MASS, P_OMEGA, P_R,
+    N_KMAT, N_STATES, N_STATES_EXT, P_A, P_B, P_GAP, P_I0, P_JA, P_JR, P_K0, P_KMAT, P_MASS, P_OMEGA, P_R,
     P_SENSOR_A, P_SENSOR_B, P_TORQUE_SIGN, S_I1, S_PH, S_TH, S_VPH, S_VTH, S_VXC, S_VYC, S_WPH, S_WTH,
-    S_WXC, S_WYC, S_XC, S_YC,
+    S_WXC, S_WYC, S_XC, S_YC, active_states, extend_states, n_states,
 )
 from .models.rotor import control_voltages, plant_rhs
 
@@ -128,7 +128,8 @@ def signal_matrix(sensor_a: float, sensor_b: float) -> np.ndarray:
     return S
 
 
-_STEP = np.array([1e-9, 1e-9, 1e-7] * 4 + [1e-6] * 4)  # m s, m, m/s (rad...) and A
+# m s, m, m/s (rad...), A; the extension rows: A (coil 2), m (filters)
+_STEP = np.array([1e-9, 1e-9, 1e-7] * 4 + [1e-6] * 4 + [1e-6] * 4 + [1e-9] * 4)
 
 
 def rotor_jacobians(p: np.ndarray, y_eq: np.ndarray | None = None, u_eq: np.ndarray | None = None):
@@ -137,7 +138,7 @@ def rotor_jacobians(p: np.ndarray, y_eq: np.ndarray | None = None, u_eq: np.ndar
     Parameters
     ----------
     p : ndarray, shape (N_PARAMS,)
-    y_eq : ndarray, shape (16,), optional
+    y_eq : ndarray, shape (ns,), optional
         Operating point (default: centred, zero currents).
     u_eq : ndarray, shape (4,), optional
         Voltages at the operating point (default: zero).
@@ -145,11 +146,13 @@ def rotor_jacobians(p: np.ndarray, y_eq: np.ndarray | None = None, u_eq: np.ndar
     Returns
     -------
     A, B, K : ndarray
-        d(plant)/dy (16, 16), d(plant)/du (16, 4) and d(controller)/dy (4, 16).
+        d(plant)/dy (ns, ns), d(plant)/du (ns, 4) and d(controller)/dy (4, ns), over all
+        the state rows of ``p`` (ns = layout.n_states(p): 16, or 24 with the extension
+        rows; see :func:`closed_loop_matrix` for the active states only).
     """
-    y_eq = np.zeros(N_STATES) if y_eq is None else np.asarray(y_eq, dtype=float)
+    n = n_states(np.asarray(p))
+    y_eq = np.zeros(n) if y_eq is None else np.asarray(y_eq, dtype=float)
     u_eq = np.zeros(4) if u_eq is None else np.asarray(u_eq, dtype=float)
-    n = N_STATES
     # All perturbed states in one block of 2n columns (+ 8 for the voltages).
     cols = 2 * n + 8
     Y = np.repeat(y_eq[:, None], cols, axis=1)
@@ -166,20 +169,42 @@ def rotor_jacobians(p: np.ndarray, y_eq: np.ndarray | None = None, u_eq: np.ndar
     plant_rhs(0.0, Y, U, P, F)
     V = np.empty((4, cols))
     control_voltages(Y, P, V)
-    A = (F[:, 0:2 * n:2] - F[:, 1:2 * n:2]) / (2 * _STEP)
+    step = _STEP[:n]
+    A = (F[:, 0:2 * n:2] - F[:, 1:2 * n:2]) / (2 * step)
     B = (F[:, 2 * n::2] - F[:, 2 * n + 1::2]) / (2 * du)
-    K = (V[:, 0:2 * n:2] - V[:, 1:2 * n:2]) / (2 * _STEP)
+    K = (V[:, 0:2 * n:2] - V[:, 1:2 * n:2]) / (2 * step)
     return A, B, K
 
 
-def closed_loop_matrix(p: np.ndarray) -> np.ndarray:
-    """Closed-loop matrix A + B K of the rotor at the centred equilibrium (numerical)."""
-    A, B, K = rotor_jacobians(p)
-    return A + B @ K
+def closed_loop_matrix(p: np.ndarray, y_eq: np.ndarray | None = None) -> np.ndarray:
+    """Closed-loop matrix A + B K of the rotor (numerical), over its active states.
+
+    Parameters
+    ----------
+    p : ndarray, shape (N_PARAMS,)
+    y_eq : ndarray, shape (ns,), optional
+        Operating point (default: centred, zero currents); the voltages there follow.
+
+    Returns
+    -------
+    ndarray, shape (m, m)
+        Over the states of layout.active_states(p): the 16 of eq. 24 first (same indices),
+        then the coil-2 currents of the exact coil model and the derivative-filter states,
+        where the run has them (m = 16, 20 or 24).
+    """
+    u_eq = None
+    if y_eq is not None:
+        u_eq = np.empty((4, 1))
+        control_voltages(np.array(y_eq, dtype=float).reshape(-1, 1),
+                         np.array(p, dtype=float).reshape(-1, 1), u_eq)
+        u_eq = u_eq[:, 0]
+    A, B, K = rotor_jacobians(p, y_eq, u_eq)
+    rows = active_states(p)
+    return (A + B @ K)[np.ix_(rows, rows)]
 
 
 # Typical magnitudes of the states: the equilibrium solver works on scaled residuals.
-_RESIDUAL_SCALE = np.array([1e4, 1e4, 1.0] * 4 + [1.0] * 4)
+_RESIDUAL_SCALE = np.array([1e4, 1e4, 1.0] * 4 + [1.0] * 8 + [1e4] * 4)
 
 
 def static_equilibrium(p: np.ndarray) -> np.ndarray:
@@ -190,8 +215,8 @@ def static_equilibrium(p: np.ndarray) -> np.ndarray:
 
     Returns
     -------
-    ndarray, shape (16,)
-        The equilibrium state.
+    ndarray, shape (ns,)
+        The equilibrium state (ns = layout.n_states(p)).
 
     Raises
     ------
@@ -205,19 +230,25 @@ def static_equilibrium(p: np.ndarray) -> np.ndarray:
 
     P = np.array(p, dtype=float).reshape(-1, 1)
     P[P_ECC] = 0.0
-    dy = np.empty((N_STATES, 1))
+    ns = n_states(P)
+    dy = np.empty((ns, 1))
     u = np.empty((4, 1))
+    rows = active_states(P[:, 0])
+    y = np.zeros(ns)
 
-    def residual(y):
+    def residual(x):
+        # solved over the active states only: the others are constant (zero rows)
+        y[rows] = x
         closed_loop_rhs(0.0, y.reshape(-1, 1).copy(), P, u, dy)
-        return dy[:, 0] * _RESIDUAL_SCALE
+        return dy[rows, 0] * _RESIDUAL_SCALE[rows]
 
-    sol = root(residual, np.zeros(N_STATES), method="hybr", options={"xtol": 1e-13})
+    sol = root(residual, np.zeros(len(rows)), method="hybr", options={"xtol": 1e-13})
     # Judged by the residual: near the solution the solver may report slow progress when
     # only rounding (about 1e-17) is left.
     if not np.all(np.isfinite(sol.x)) or np.abs(residual(sol.x)).max() > 1e-8:
         raise ValueError(f"no static equilibrium found ({sol.message})")
-    return sol.x
+    residual(sol.x)
+    return y.copy()
 
 
 def static_equilibria(p: np.ndarray) -> np.ndarray:
@@ -235,7 +266,8 @@ def static_equilibria(p: np.ndarray) -> np.ndarray:
 
     Returns
     -------
-    ndarray, shape (16, N)
+    ndarray, shape (ns, N)
+        ns = layout.n_states(p).
 
     Raises
     ------
@@ -266,12 +298,13 @@ def static_equilibria(p: np.ndarray) -> np.ndarray:
             y[i_a], y[i_b] = cur_a, cur_b
             y[w_t] = (w_a - w_b) / (sa + sb)
             y[w_c] = w_a - sa * y[w_t]
+    y = extend_states(y, p)
     P = p.copy()
     P[P_ECC] = 0.0
     dy = np.empty_like(y)
     u = np.empty((4, n))
     closed_loop_rhs(0.0, np.nan_to_num(y), P, u, dy)
-    residual = np.abs(dy * _RESIDUAL_SCALE[:, None]).max(axis=0)
+    residual = np.abs(dy * _RESIDUAL_SCALE[:y.shape[0], None]).max(axis=0)
     for k in np.flatnonzero(~(residual < 1e-8)):
         try:
             y[:, k] = static_equilibrium(p[:, k])

@@ -87,14 +87,14 @@ def _bearing_pole_zero(design):
 
 
 def _rotor_linear_step(p) -> dict:
-    """Overshoot and 2 % settling time of the linearised 16-state rotor for a set-point step
-    in xc (the reference enters the integral of xc only)."""
-    from .models.layout import N_STATES, S_WXC
+    """Overshoot and 2 % settling time of the linearised rotor (its active states) for a
+    set-point step in xc (the reference enters the integral of xc only)."""
+    from .models.layout import S_WXC
 
     Acl = closed_loop_matrix(p)
-    Br = np.zeros((N_STATES, 1))
+    Br = np.zeros((Acl.shape[0], 1))
     Br[S_WXC, 0] = -1.0
-    C = np.zeros((1, N_STATES))
+    C = np.zeros((1, Acl.shape[0]))
     C[0, S_XC] = 1.0
     info = ct.step_info(ct.ss(Acl, Br, C, 0.0), SettlingTimeThreshold=0.02)
     return {"overshoot": info["Overshoot"] / 100.0, "settling_time": info["SettlingTime"]}
@@ -208,13 +208,8 @@ def compute_report(config, progress=None) -> ReportData:
     p_load, _, _ = pack_run(config, BUILTIN_SCENARIOS["fig11_unbalance"], gains=design.gains)
     try:
         y_eq = static_equilibrium(p_load)
-        from .linear import rotor_jacobians
-        from .models.rotor import control_voltages
-
-        u_eq = np.empty((4, 1))
-        control_voltages(y_eq.reshape(-1, 1).copy(), p_load.reshape(-1, 1), u_eq)
-        A, B, K = rotor_jacobians(p_load, y_eq, u_eq[:, 0])
-        load_eq_max_real = float(np.max(np.linalg.eigvals(A + B @ K).real))
+        load_eq_max_real = float(np.max(np.linalg.eigvals(
+            closed_loop_matrix(p_load, y_eq)).real))
         load_eq_current = float(np.max(np.abs(y_eq[12:16])))
     except ValueError:
         load_eq_max_real, load_eq_current = None, None
@@ -251,7 +246,7 @@ def _hardware_sections(config, runs, figures) -> dict:
     from . import plots
     from .capacity import capacity_vs_bias, max_static_load
     from .control import rotor_closed_loop_poles
-    from .control.design import alternative_designs
+    from .control.design import PID_FILTER_HZ, alternative_designs
 
     out, html_parts = {}, []
     names = list(BUILTIN_SCENARIOS)
@@ -315,10 +310,50 @@ def _hardware_sections(config, runs, figures) -> dict:
     html_parts.append("<h2>Controller designs on the paper's five disturbances</h2>"
                       "<p>configured: the configuration's controller; ackermann: the paper's "
                       "per-axis design placed for its specification; modal: translation and "
-                      "conical modes placed separately; lqr: LQR on the 16-state rotor. Poles: "
-                      "largest real part of the 16-state closed loop at rest / at speed, 1/s."
-                      "</p>" + _table(rows, ["design", "largest real pole", "case", "stable",
+                      "conical modes placed separately; lqr: LQR on the 16-state rotor; pid: "
+                      "the Ackermann gains as a PID whose derivative is a filtered "
+                      "differentiator of the displacement (no rate sensor), "
+                      f"{designs['pid'].control.derivative_filter_hz or PID_FILTER_HZ:g} Hz "
+                      "filter. Poles: largest real part of the linearised closed loop at "
+                      "rest / at speed (16 states; 20 with the PID's four filter states), "
+                      "1/s.</p>" + _table(rows, ["design", "largest real pole", "case", "stable",
                                              "overshoot", "settling time", "peak current"]))
+
+    # --- coil models: exact (eq. 11) vs simplified (eq. 12) on the rotor ---------------
+    coil_cfgs = {"simplified": config.replace(model={"coils": "simplified"}),
+                 "exact": config.replace(model={"coils": "exact"})}
+    coil_runs = {m: {n: simulate(cfg, n) for n in names} for m, cfg in coil_cfgs.items()}
+    coil_poles = {m: rotor_closed_loop_poles(cfg) for m, cfg in coil_cfgs.items()}
+    out["coil_models"] = {
+        m: {"largest_real_pole_rest": float(np.max(coil_poles[m]["rest"].real)),
+            "largest_real_pole_running": float(np.max(coil_poles[m]["running"].real)),
+            "cases": {n: _case_row(r.indices.to_dict()) for n, r in runs_m.items()}}
+        for m, runs_m in coil_runs.items()}
+    rows = []
+    for n in names:
+        s_ind, e_ind = (coil_runs[m][n].indices for m in ("simplified", "exact"))
+        peak_s, peak_e = s_ind.peak_displacement, e_ind.peak_displacement
+        rows.append([n, f"{1e6 * peak_s:.4g} / {1e6 * peak_e:.4g}",
+                     f"{100 * (peak_e - peak_s) / peak_s:+.3g} %",
+                     f"{s_ind.peak_current:.4g} / {e_ind.peak_current:.4g}",
+                     "yes" if s_ind.stable else "no", "yes" if e_ind.stable else "no"])
+    figures["coil_models"] = plots.plot_compare(
+        [coil_runs["simplified"]["fig9_step"], coil_runs["exact"]["fig9_step"]],
+        ["simplified coils (eq. 12, 16 states)", "exact coils (eq. 11, 20 states)"],
+        "xc", "0.1 mm servo step: exact vs simplified electromagnet model")
+    html_parts.append(
+        "<h2>Electromagnet model: exact (eq. 11) vs simplified (eq. 12) on the rotor</h2>"
+        "<p>The exact model gives each of the eight coils its own circuit (20 states); the "
+        "simplified one of the paper sets coil 2's current to I0 - i. Linearised about the "
+        "centre they differ only by four common-mode current poles (each coil pair's "
+        "(i + j)/2, decoupled from the motion); largest real pole, simplified / exact, at "
+        f"rest: {np.max(coil_poles['simplified']['rest'].real):.4g} / "
+        f"{np.max(coil_poles['exact']['rest'].real):.4g} 1/s. The nonlinear responses "
+        "below differ by what the approximation drops at finite amplitude.</p>"
+        + _table(rows, ["case", "peak displacement, um (simplified / exact)",
+                        "difference", "peak current, A (simplified / exact)",
+                        "stable (simplified)", "stable (exact)"])
+        + _figure_html("coil_models", "Exact vs simplified electromagnet model, paper's step"))
 
     # --- load capacity --------------------------------------------------------------
     load_needed = math.hypot(*config.load.operating)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .metrics import INDEX_NAMES
-from .models.layout import AXES, STATE_NAMES, STATE_UNITS
+from .models.layout import AXES, STATE_NAMES_EXT, STATE_UNITS_EXT
 
 __all__ = ["Indices", "SimulationResult", "atomic_write"]
 
@@ -109,8 +109,9 @@ class SimulationResult:
     ----------
     t : ndarray, shape (n,)
         Sample times, s.
-    states : ndarray, shape (n, 16)
-        States in eq. 24 order (see :attr:`state_names`).
+    states : ndarray, shape (n, ns)
+        States in eq. 24 order (see :attr:`state_names`), 16, or 24 with the extension
+        rows (coil-2 currents of the exact coil model, derivative-filter states).
     voltages : ndarray, shape (n, 4)
         Control voltages of axes xA, xB, yA, yB, V.
     displacements : ndarray, shape (n, 4)
@@ -119,8 +120,6 @@ class SimulationResult:
     scenario : Scenario
     config : MachineConfig
     """
-
-    state_names = STATE_NAMES
 
     def __init__(self, t, states, voltages, displacements, indices, scenario, config, info=None):
         self.t = t
@@ -133,10 +132,15 @@ class SimulationResult:
         self.info = info or {}
 
     @property
+    def state_names(self) -> tuple[str, ...]:
+        """Names of the state columns (layout.STATE_NAMES, + the extension rows if any)."""
+        return STATE_NAMES_EXT[:self.states.shape[1]]
+
+    @property
     def signals(self) -> dict[str, tuple[np.ndarray, str]]:
         """Every recorded signal by name, as (values, unit)."""
         out = {"t": (self.t, "s")}
-        for j, (name, unit) in enumerate(zip(STATE_NAMES, STATE_UNITS)):
+        for j, (name, unit) in enumerate(zip(self.state_names, STATE_UNITS_EXT)):
             out[name] = (self.states[:, j], unit)
         for j, ax in enumerate(AXES):
             out[ax] = (self.displacements[:, j], "m")

@@ -29,7 +29,7 @@ import numpy as np
 
 from .errors import ConfigError
 from .models.layout import (
-    N_STATES, P_COUPLE, P_ECC, P_JR, P_OMEGA, S_VPH, S_VTH, S_VXC, S_VYC, S_XC,
+    P_COUPLE, P_ECC, P_JR, P_OMEGA, S_VPH, S_VTH, S_VXC, S_VYC, S_XC,
 )
 
 __all__ = ["RunupResult", "runup", "linear_orbit", "grade_eccentricity", "report_section",
@@ -150,8 +150,7 @@ def linear_orbit(config, speeds_rpm, eccentricity) -> np.ndarray:
         m, one per speed or one for all.
     """
     from .cases import pack_cases
-    from .linear import rotor_jacobians
-    from .models.rotor import control_voltages
+    from .linear import closed_loop_matrix
 
     speeds = np.atleast_1d(np.asarray(speeds_rpm, dtype=float))
     ecc = np.broadcast_to(np.asarray(eccentricity, dtype=float), speeds.shape)
@@ -161,15 +160,13 @@ def linear_orbit(config, speeds_rpm, eccentricity) -> np.ndarray:
     for i in range(speeds.size):
         p = packed.p[:, i]
         y_eq = packed.y0[:, i]
-        u_eq = np.empty((4, 1))
-        control_voltages(y_eq.reshape(-1, 1).copy(), p.reshape(-1, 1).copy(), u_eq)
-        A, B, K = rotor_jacobians(p, y_eq, u_eq[:, 0])
+        M = closed_loop_matrix(p, y_eq)  # over the active states, the 16 of eq. 24 first
         w = p[P_OMEGA]
-        force = np.zeros(N_STATES, dtype=complex)  # x: cos(wt) = Re(e^jwt), y: sin = Re(-j e^jwt)
+        force = np.zeros(M.shape[0], dtype=complex)  # x: cos(wt) = Re(e^jwt), y: sin = Re(-j e^jwt)
         force[S_VXC], force[S_VYC] = p[P_ECC] * w * w, -1j * p[P_ECC] * w * w
         force[S_VTH], force[S_VPH] = (p[P_COUPLE] * w * w / p[P_JR],
                                       -1j * p[P_COUPLE] * w * w / p[P_JR])
-        resp = np.linalg.solve(1j * w * np.eye(N_STATES) - (A + B @ K), force)
+        resp = np.linalg.solve(1j * w * np.eye(M.shape[0]) - M, force)
         out[i] = abs(resp[S_XC])
     return out
 

@@ -74,7 +74,7 @@ def iso_zone(peak: float) -> str:
     return "D"
 
 
-def sensitivity_system(A_cl, B, c, g_int, g_x, g_rate):
+def sensitivity_system(A_cl, B, c, g_int, g_x, g_rate, direct=None):
     """The sensitivity function of one sensor as a proper state-space model.
 
     Parameters
@@ -88,6 +88,9 @@ def sensitivity_system(A_cl, B, c, g_int, g_x, g_rate):
     g_int, g_x, g_rate : ndarray, shape (m,)
         Gains from the integral, the value and the rate of the injected signal to the m
         control inputs (input units per m s, per m, per m/s).
+    direct : ndarray, shape (n,), optional
+        Where d also enters the state derivatives directly (per m): the derivative
+        filters of a PID, which filter what the sensor reads.
 
     Returns
     -------
@@ -114,7 +117,7 @@ def sensitivity_system(A_cl, B, c, g_int, g_x, g_rate):
     As[:n, :n] = A_cl
     As[:n, n] = bi
     Bs = np.zeros((n + 1, 1))
-    Bs[:n, 0] = A_cl @ bv + bx
+    Bs[:n, 0] = A_cl @ bv + bx + (0.0 if direct is None else np.asarray(direct, dtype=float))
     Bs[n, 0] = 1.0
     Cs = np.zeros((1, n + 1))
     Cs[0, :n] = c
@@ -133,7 +136,8 @@ def _axis_index(axis) -> int:
 
 
 def _sensor_rows(p) -> np.ndarray:
-    """Rows (4, 16): the sensor displacements x_A, x_B, y_A, y_B from the states."""
+    """Rows (4, 16): the sensor displacements x_A, x_B, y_A, y_B from the 16 states of
+    eq. 24."""
     from .linear import signal_matrix
 
     return signal_matrix(p[P_SENSOR_A], p[P_SENSOR_B])[4:8]
@@ -158,12 +162,25 @@ def axis_sensitivity_system(p, axis, jacobians=None):
         See :func:`sensitivity_system`.
     """
     from .linear import rotor_jacobians
+    from .models.layout import P_DERIV_RATE, S_Z1, active_states
 
     j = _axis_index(axis)
     A, B, K = rotor_jacobians(p) if jacobians is None else jacobians
     kmat = np.asarray(p[P_KMAT:P_KMAT + N_KMAT], dtype=float).reshape(4, N_STATES)
-    return sensitivity_system(A + B @ K, B, _sensor_rows(p)[j],
-                              kmat[:, j], kmat[:, 4 + j], kmat[:, 8 + j])
+    rows = active_states(p)  # the states the run uses (extension rows are constant)
+    c = np.zeros(A.shape[0])
+    c[:N_STATES] = _sensor_rows(p)[j]
+    g_int, g_x, g_rate = kmat[:, j], kmat[:, 4 + j], kmat[:, 8 + j]
+    direct = None
+    rate = float(p[P_DERIV_RATE])
+    if rate > 0.0:
+        # PID: the rate is the filter's (s + d - z)*rate, z' = (s + d - z)*rate
+        g_x, g_rate = g_x + rate * g_rate, np.zeros(4)
+        direct = np.zeros(A.shape[0])
+        direct[S_Z1 + j] = rate
+        direct = direct[rows]
+    return sensitivity_system((A + B @ K)[np.ix_(rows, rows)], B[rows], c[rows],
+                              g_int, g_x, g_rate, direct)
 
 
 def _response(sys, omega) -> np.ndarray:
@@ -450,7 +467,7 @@ def nonlinear_sensitivity(config, axis, frequencies_hz, *, amplitude: float = 1e
         omega = 2 * math.pi * f[i]
         keep = t >= t[-1] - periods[i] / f[i] - 1e-12
         d = amplitude * np.sin(omega * t[keep])
-        x_meas = res.states[keep] @ row + d
+        x_meas = res.states[keep][:, :N_STATES] @ row + d
         out[i] = fit_sinusoid(t[keep], x_meas, omega) / fit_sinusoid(t[keep], d, omega)
     return out
 

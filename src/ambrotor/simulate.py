@@ -15,7 +15,6 @@ from . import metrics
 from .control import design_controller
 from .errors import ScenarioError
 from .integrate import dopri5_run, rk4_block, run_batch
-from .models.layout import N_STATES
 from .models.rotor import local_displacements
 from .results import Indices, SimulationResult
 from .scenarios import BUILTIN_SCENARIOS, Scenario, pack_run
@@ -127,6 +126,25 @@ def resolve_scenario(scenario) -> Scenario:
         f"scenario {scenario!r}: unknown; built-ins are {', '.join(BUILTIN_SCENARIOS)}")
 
 
+_RK4_STIFF = 2.5
+"""Largest h * (1/tau) of a derivative filter for an RK4 step h: RK4 is stable on the
+negative real axis up to h*|lambda| = 2.785."""
+
+
+def _check_step(p, solver: Solver) -> None:
+    """Refuse RK4 steps too long for the fastest derivative filter of the runs ``p``."""
+    from .models.layout import P_DERIV_RATE
+
+    rate = float(np.max(p[P_DERIV_RATE])) if np.size(p) else 0.0
+    h = solver.dt / solver.substeps
+    if solver.method == "rk4" and rate * h > _RK4_STIFF:
+        need = math.ceil(rate * solver.dt / _RK4_STIFF)
+        raise ScenarioError(
+            f"the PID's derivative filter ({rate / (2 * math.pi):.4g} Hz) is too fast for "
+            f"RK4 steps of {h:.3g} s: use substeps >= {need} (simulation.substeps) or "
+            "method 'dopri5'")
+
+
 def _n_samples(duration: float, dt: float) -> int:
     return max(1, int(math.ceil(duration / dt - 1e-9)))
 
@@ -165,18 +183,20 @@ def run_packed(p, y0, spec, solver: Solver, scenario=None, config=None) -> Simul
     Parameters
     ----------
     p : ndarray, shape (N_PARAMS,)
-    y0 : ndarray, shape (16,)
+    y0 : ndarray, shape (ns,)
+        Initial state (ns = 16, or 24 with the extension rows, see layout.n_states).
     spec : ndarray, shape (N_SPEC,)
     solver : Solver
     scenario, config : optional
         Stored on the result for labels and reports.
     """
+    _check_step(p, solver)
     n = _n_samples(spec[metrics.SP_T_END], solver.dt)
-    y = np.array(y0, dtype=float).reshape(N_STATES, 1)
+    y = np.array(y0, dtype=float).reshape(-1, 1)
     P = np.ascontiguousarray(p, dtype=float).reshape(-1, 1)
     S = np.ascontiguousarray(spec, dtype=float).reshape(-1, 1)
     acc = np.empty((metrics.N_ACC, 1))
-    rec_y = np.empty((n + 1, N_STATES))
+    rec_y = np.empty((n + 1, y.shape[0]))
     rec_u = np.empty((n + 1, 4))
     info = {"method": solver.method, "dt": solver.dt, "sampled": solver.sampled}
     if solver.method == "rk4":
@@ -206,7 +226,8 @@ def simulate_arrays(p, y0, spec, solver: Solver) -> np.ndarray:
     Parameters
     ----------
     p : ndarray, shape (N_PARAMS, N)
-    y0 : ndarray, shape (16, N)
+    y0 : ndarray, shape (ns, N)
+        Initial states (ns: layout.n_states of ``p``).
     spec : ndarray, shape (N_SPEC, N)
     solver : Solver
 
@@ -222,6 +243,7 @@ def simulate_arrays(p, y0, spec, solver: Solver) -> np.ndarray:
     out = np.empty((metrics.N_INDICES, N))
     if N == 0:
         return out
+    _check_step(p, solver)
     n = _n_samples(float(spec[metrics.SP_T_END].max()), solver.dt)
     run_batch(y0, p, spec, n, solver.dt, solver.substeps, solver.sampled,
               solver.control_options(), _METHODS[solver.method], solver.rtol, solver.atol, out)

@@ -121,6 +121,8 @@ class ControllerDesign:
     matrix: np.ndarray | None = None
     method: str = "state_feedback"
     mode_gains: dict | None = None
+    derivative_filter_rate: float = 0.0
+    """1/tau of the PID's derivative filter, 1/s (0: the ideal rate is measured)."""
 
     def __post_init__(self):
         if self.matrix is None and self.gains is not None:
@@ -185,14 +187,44 @@ def design_controller(config) -> ControllerDesign:
         matrix = _lqr_matrix(config, constants)
         return ControllerDesign(constants, mass, open_loop, None, np.array([], dtype=complex),
                                 source="lqr", plant=(A, B), matrix=matrix, method="lqr")
+    extra = {}
+    if c.method == "pid":
+        rate = 2.0 * math.pi * (c.derivative_filter_hz or PID_FILTER_HZ)
+        extra = dict(method="pid", derivative_filter_rate=rate)
     if c.gains is not None:
         gains = np.asarray(c.gains, dtype=float)
-        return ControllerDesign(constants, mass, open_loop, gains, closed_loop_poles(A, B, gains),
-                                plant=(A, B))
-    gains, requested, zeta, omega_n = _ackermann(A, B, c)
-    return ControllerDesign(constants, mass, open_loop, gains, closed_loop_poles(A, B, gains),
-                            requested_poles=np.sort_complex(requested), zeta=zeta,
-                            omega_n=omega_n, source="ackermann", plant=(A, B))
+        requested = zeta = omega_n = None
+        source = "gains"
+    else:
+        gains, requested, zeta, omega_n = _ackermann(A, B, c)
+        requested = np.sort_complex(requested)
+        source = "ackermann"
+    poles = (filtered_closed_loop_poles(A, B, gains, extra["derivative_filter_rate"]) if extra
+             else closed_loop_poles(A, B, gains))
+    return ControllerDesign(constants, mass, open_loop, gains, poles,
+                            requested_poles=requested, zeta=zeta, omega_n=omega_n,
+                            source=source, plant=(A, B), **extra)
+
+
+PID_FILTER_HZ = 1000.0
+"""Default cut-off of the PID's derivative filter, Hz."""
+
+
+def filtered_closed_loop_poles(A: np.ndarray, B: np.ndarray, gains, rate: float) -> np.ndarray:
+    """Poles (1/s) of the augmented 1-DOF loop [w, x, v, i] when the rate the controller
+    reads is the filtered derivative (x - z)*rate of the displacement, z' = (x - z)*rate:
+    the PID of ``method = "pid"``; the loop has one state more, z."""
+    K1, K2, K3, K4 = (float(g) for g in gains)
+    M = np.zeros((5, 5))
+    M[:4, :4] = A
+    # u = K1 w + K2 x + K3 (x - z) rate + K4 i enters through B
+    M[:4, 0] += B[:, 0] * K1
+    M[:4, 1] += B[:, 0] * (K2 + K3 * rate)
+    M[:4, 3] += B[:, 0] * K4
+    M[:4, 4] += B[:, 0] * (-K3 * rate)
+    M[4, 1] = rate
+    M[4, 4] = -rate
+    return np.sort_complex(np.linalg.eigvals(M))
 
 
 def _signal_map(config) -> np.ndarray:
@@ -208,13 +240,16 @@ def _lqr_matrix(config, constants) -> np.ndarray:
     import control as ct
 
     from ..linear import _INT, _POS, _VEL, rotor_jacobians
-    from ..models.layout import P_OMEGA, S_I1
+    from ..models.layout import P_COIL_EXACT, P_DERIV_RATE, P_OMEGA, S_I1
     from ..scenarios import Scenario, pack_run
 
     c = config.control
     p, _, _ = pack_run(config, Scenario("initial", amplitude=0.0), gains=np.zeros(4))
     p = p.copy()
     p[P_OMEGA] = c.design_speed_rpm * np.pi / 30.0
+    # designed on the 16 states of eq. 24 (its gains act on those signals)
+    p[P_COIL_EXACT] = 0.0
+    p[P_DERIV_RATE] = 0.0
     A, B, _ = rotor_jacobians(p)
     a, b, _, _ = config.rotor.distances
     lever = max(a, b)
@@ -232,8 +267,10 @@ def _lqr_matrix(config, constants) -> np.ndarray:
 
 
 def rotor_closed_loop_poles(config, design=None) -> dict:
-    """Closed-loop poles (1/s) of the linearised 16-state rotor with the configured
-    controller, at rest and at the configured speed: {"rest": ..., "running": ...}."""
+    """Closed-loop poles (1/s) of the linearised rotor with the configured controller, at
+    rest and at the configured speed: {"rest": ..., "running": ...}. Over the 16 states of
+    eq. 24, plus 4 coil-2 currents with the exact coil model and 4 filter states with the
+    PID's derivative filter."""
     from ..linear import closed_loop_matrix
     from ..models.layout import P_OMEGA
     from ..scenarios import Scenario, pack_run
@@ -251,14 +288,16 @@ def rotor_closed_loop_poles(config, design=None) -> dict:
 def alternative_designs(config) -> dict:
     """The configured controller and the other designs on the same machine.
 
-    Returns ``{"configured": cfg, "state_feedback": cfg, "modal": cfg, "lqr": cfg}`` of
-    configurations: the modal design uses the configured ``overshoot``/``settling_time``
-    (default the paper's 10 % and 0.1 s), the LQR design its defaults.
+    Returns ``{"configured": cfg, "ackermann": cfg, "modal": cfg, "lqr": cfg, "pid": cfg}``
+    of configurations: the Ackermann, modal and PID designs use the configured
+    ``overshoot``/``settling_time`` (default the paper's 10 % and 0.1 s), the LQR design its
+    defaults, the PID the configured derivative filter (default 1000 Hz).
     """
     c = config.control
     overshoot = c.overshoot if c.overshoot is not None else 0.10
     settling = c.settling_time if c.settling_time is not None else 0.1
-    base = {"gains": None, "overshoot": None, "settling_time": None, "extra_poles": None}
+    base = {"gains": None, "overshoot": None, "settling_time": None, "extra_poles": None,
+            "derivative_filter_hz": None}
     return {
         "configured": config,
         "ackermann": config.replace(control={**base, "method": "state_feedback",
@@ -269,4 +308,8 @@ def alternative_designs(config) -> dict:
                                          "settling_time": settling,
                                          "extra_poles": c.extra_poles}),
         "lqr": config.replace(control={**base, "method": "lqr"}),
+        "pid": config.replace(control={**base, "method": "pid", "overshoot": overshoot,
+                                       "settling_time": settling,
+                                       "extra_poles": c.extra_poles,
+                                       "derivative_filter_hz": c.derivative_filter_hz}),
     }

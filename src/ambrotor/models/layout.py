@@ -13,6 +13,14 @@ S_WTH, S_TH, S_VTH = 6, 7, 8          # integral of theta (rad s), theta (rad), 
 S_WPH, S_PH, S_VPH = 9, 10, 11        # the same for phi
 S_I1, S_I2, S_I3, S_I4 = 12, 13, 14, 15  # control currents (A): A-x, B-x, A-y, B-y
 N_STATES = 16
+# --- 8 extension states, present only where a run needs them (N_STATES_EXT rows) ----------
+# The exact per-coil model of eq. 11: coil 2 of each pair has its own circuit; its current
+# is I0 + j (the simplified model of eq. 12 has j = -i and no state of its own).
+S_J1, S_J2, S_J3, S_J4 = 16, 17, 18, 19  # coil-2 current deviations (A): A-x, B-x, A-y, B-y
+# The derivative filter of a PID controller: z' = (s - z)/tau low-passes each sensor's
+# displacement s; the controller's rate is (s - z)/tau, a filtered derivative of s.
+S_Z1, S_Z2, S_Z3, S_Z4 = 20, 21, 22, 23  # filtered sensor displacements (m): xA, xB, yA, yB
+N_STATES_EXT = 24
 
 STATE_NAMES = (
     "int_xc", "xc", "vxc", "int_yc", "yc", "vyc",
@@ -24,6 +32,8 @@ STATE_UNITS = (
     "rad s", "rad", "rad/s", "rad s", "rad", "rad/s",
     "A", "A", "A", "A",
 )
+STATE_NAMES_EXT = STATE_NAMES + ("j1", "j2", "j3", "j4", "z_xA", "z_xB", "z_yA", "z_yB")
+STATE_UNITS_EXT = STATE_UNITS + ("A",) * 4 + ("m",) * 4
 
 # The four bearing axes, in the order of the currents i1..i4.
 AXES = ("xA", "xB", "yA", "yB")
@@ -59,7 +69,9 @@ P_ANTIWINDUP = 31     # 1: integrators of a plane hold while one of its axes sat
 P_INJ_AXIS = 32       # bearing axis 0..3 of a sensor injection, -1: none
 P_INJ_AMP = 33        # m, amplitude of the sinusoid added to that axis's sensor signal
 P_INJ_OMEGA = 34      # rad/s, its angular frequency
-P_KMAT = 35           # 64 rows: gain matrix, u_j = sum_m KMAT[j, m] * s_m, see SIGNALS
+P_COIL_EXACT = 35     # 1: both coils of a pair have their own circuit (eq. 11); 0: eq. 12
+P_DERIV_RATE = 36     # 1/s, 1/tau of the derivative filter (0: the ideal rate is measured)
+P_KMAT = 37           # 64 rows: gain matrix, u_j = sum_m KMAT[j, m] * s_m, see SIGNALS
 N_KMAT = 64
 # Derived rows, set by derive_params from the rows above: divisions are the dearest
 # operations of the right-hand side, so the constant ones are done once per run.
@@ -82,7 +94,7 @@ PARAM_NAMES = (
     "load_x", "load_y", "gravity_x", "gravity_y", "ref_xc", "ref_yc", "ref_theta",
     "ref_phi", "torque_sign", "clearance", "sensor_a", "sensor_b", "couple_unbalance",
     "voltage_margin", "current_margin", "coil_current_floor", "antiwindup", "injection_axis",
-    "injection_amplitude", "injection_omega",
+    "injection_amplitude", "injection_omega", "coil_exact", "derivative_filter_rate",
 ) + tuple(f"K[{j},{m}]" for j in range(4) for m in range(16)) + (
     "inverse_mass", "inverse_radial_inertia", "inverse_K0", "injection_inverse_omega")
 
@@ -99,6 +111,50 @@ def derive_params(p):
     omega = p[P_INJ_OMEGA]
     p[P_INJ_INV_OMEGA] = np.where(omega > 0.0, 1.0 / np.where(omega > 0.0, omega, 1.0), 0.0)
     return p
+
+def n_states(p) -> int:
+    """Rows of the state arrays of parameter columns ``p`` (N_PARAMS, ...): N_STATES_EXT if
+    any run uses the exact coil model or a derivative filter, else N_STATES."""
+    import numpy as np
+
+    extended = np.any(p[P_COIL_EXACT] != 0.0) or np.any(p[P_DERIV_RATE] > 0.0)
+    return N_STATES_EXT if extended else N_STATES
+
+
+def active_states(p):
+    """Indices of the states one run (``p``: shape (N_PARAMS,)) uses: the 16 of eq. 24,
+    then its coil-2 currents (exact coil model) and filter states (derivative filter), in
+    layout order. The other extension rows stay constant and are left out of linear
+    models (they would add zero eigenvalues)."""
+    import numpy as np
+
+    rows = list(range(N_STATES))
+    if p[P_COIL_EXACT] != 0.0:
+        rows += [S_J1, S_J2, S_J3, S_J4]
+    if p[P_DERIV_RATE] > 0.0:
+        rows += [S_Z1, S_Z2, S_Z3, S_Z4]
+    return np.array(rows)
+
+
+def extend_states(y0, p):
+    """Initial states (N_STATES, N) of runs with parameter columns ``p``, completed to
+    :func:`n_states` rows: each coil 2 starts at I0 - i (as in eq. 12), each filter at its
+    sensor's displacement (filtered rate 0). Returns ``y0`` itself when no row is added."""
+    import numpy as np
+
+    ns = n_states(p)
+    if ns == y0.shape[0]:
+        return y0
+    y = np.zeros((ns,) + y0.shape[1:])
+    y[:N_STATES] = y0
+    y[S_J1:S_J1 + 4] = -y0[S_I1:S_I1 + 4]
+    sa, sb = p[P_SENSOR_A], p[P_SENSOR_B]
+    y[S_Z1] = y0[S_XC] + sa * y0[S_TH]
+    y[S_Z2] = y0[S_XC] - sb * y0[S_TH]
+    y[S_Z3] = y0[S_YC] + sa * y0[S_PH]
+    y[S_Z4] = y0[S_YC] - sb * y0[S_PH]
+    return y
+
 
 # Torque-sign values of the model variants (design.md section 2.1).
 VARIANT_TORQUE_SIGN = {"consistent": 1.0, "paper_torque_sign": -1.0}

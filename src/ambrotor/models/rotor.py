@@ -2,7 +2,8 @@
 
 Every path of the package (single runs, batches, linearisation, tests) calls the functions of
 this module. They work on a block of ``n`` independent runs at once, one column per run:
-states ``y`` of shape ``(16, n)``, parameters ``p`` of shape ``(N_PARAMS, n)``. The kernels
+states ``y`` of shape ``(ns, n)`` (ns = 16, the states of eq. 24, or 24 with the
+extension rows of layout: coil-2 currents, derivative filters), parameters ``p`` of shape ``(N_PARAMS, n)``. The kernels
 (``*_flat``) take these arrays flattened (row ``j`` of run ``k`` at ``j*n + k``) and the
 block width ``n``; the physics of one run is written once, in :func:`_rhs_lane` and
 :func:`_control_lane`. When the batch integrator passes a compile-time constant ``n`` the
@@ -29,6 +30,11 @@ Physics (paper eqs. 20-29 with the corrections of design.md section 2):
   voltages are u = KMAT @ signals. The paper's controller, u = K1*w + K2*x + K3*v + K4*i per
   axis, is the block-diagonal KMAT; LQR and modal designs fill it otherwise. The set-point
   enters the integral only (w' = x - r).
+* Exact coil model (optional, eq. 11, ``model.coils = "exact"``): coil 2 of every pair
+  has its own circuit, current I0 + j, driven by the bias voltage minus the control
+  voltage; the controller reads the control current (i - j)/2.
+* Derivative filter (optional, the PID of ``control.method = "pid"``): the controller's
+  rate signals are (s - z)/tau with z' = (s - z)/tau on each sensor signal s.
 * Amplifier (optional): control voltage limited to +-u_max, control current to +-i_max,
   unipolar coils (a coil current cannot reverse), integrators of a plane held while one of
   its voltages saturates (anti-windup). Without limits the rows hold inf / -inf / 0.
@@ -50,7 +56,8 @@ from .layout import (
     P_I_MAX, P_INJ_AMP, P_INJ_AXIS, P_INJ_INV_OMEGA, P_INJ_OMEGA, P_INV_JR, P_INV_K0,
     P_INV_MASS, P_JA, P_K0, P_KMAT, P_OMEGA,
     P_R, P_REF_PH, P_REF_TH, P_REF_XC, P_REF_YC, P_SENSOR_A, P_SENSOR_B, P_U_MAX,
-    P_TORQUE_SIGN, S_I1, S_I2, S_I3, S_I4, S_PH, S_TH, S_VPH, S_VTH, S_VXC, S_VYC, S_WPH,
+    P_TORQUE_SIGN, P_COIL_EXACT, P_DERIV_RATE, N_STATES, N_STATES_EXT, S_I1, S_I2, S_I3, S_I4, S_J1, S_J2,
+    S_J3, S_J4, S_Z1, S_Z2, S_Z3, S_Z4, S_PH, S_TH, S_VPH, S_VTH, S_VXC, S_VYC, S_WPH,
     S_WTH, S_WXC, S_WYC, S_XC, S_YC,
 )
 
@@ -62,12 +69,16 @@ __all__ = [
 
 
 @njit(**JIT_INLINE)
-def _axis(K0, inv_K0, h, I0, R, floor, i_max, x, v, i, u):
-    """Net force (N, toward +x) and current rate (A/s) of one simplified pair (eq. 12).
+def _axis(K0, inv_K0, h, I0, R, floor, i_max, x, v, i, j, u, exact):
+    """Net force (N, toward +x) and current rates (A/s) of one electromagnet pair.
 
-    Coil 1 carries I0 + i at gap h + x, coil 2 carries I0 - i at gap h - x; a unipolar
-    coil's current stops at ``floor`` = 0 (bipolar: -inf). At the amplifier's current
-    limit (|i| = i_max) the current cannot grow further.
+    Coil 1 carries I0 + i at gap h + x and is driven by the bias voltage plus ``u``; coil 2
+    carries I0 + j at gap h - x, driven by the bias voltage minus ``u`` (the differential
+    drive). ``exact`` = 1.0 (eq. 11): coil 2 has its own circuit, j a state of its own;
+    0.0 (eq. 12): j = -i and its rate is returned as 0. (A float blend, not a branch: the
+    loop over runs stays free of branches, which keeps it vectorised and quick to compile.) A unipolar coil's current stops at
+    ``floor`` = 0 (bipolar: -inf). At the amplifier's current limit (|i| = i_max) a current
+    cannot grow further.
     """
     g1 = h + x
     g2 = h - x
@@ -75,56 +86,76 @@ def _axis(K0, inv_K0, h, I0, R, floor, i_max, x, v, i, u):
     inv_g1 = g2 * inv_g1g2
     inv_g2 = g1 * inv_g1g2
     c1 = max(I0 + i, floor)
-    c2 = max(I0 - i, floor)
+    c2 = max(I0 + exact * j - (1.0 - exact) * i, floor)
     force = magnet_force_inv(K0, c2, inv_g2) - magnet_force_inv(K0, c1, inv_g1)
     di = g1 * inv_K0 * (u - R * i) + v * (I0 + i) * inv_g1
     held = ((i >= i_max) and (di > 0.0)) or ((i <= -i_max) and (di < 0.0))
-    return force, (0.0 if held else di)
+    dj = exact * (g2 * inv_K0 * (-u - R * j) - v * (I0 + j) * inv_g2)
+    held_j = ((j >= i_max) and (dj > 0.0)) or ((j <= -i_max) and (dj < 0.0))
+    return force, (0.0 if held else di), (0.0 if held_j else dj)
 
 
 @njit(**JIT_INLINE)
-def _control_lane(phase, y, p, meas, u, k, n):
+def _injection(phase, p, k, n):
+    """The sensor injection d = A sin(Omega t) of run ``k``: the axis masks (1.0 on the
+    injected axis), d (m), its integral (m s) and its rate (m/s)."""
+    inj_axis = p[P_INJ_AXIS * n + k]
+    amp = p[P_INJ_AMP * n + k]
+    cos_t = phase[2 * n + k]
+    sin_t = phase[3 * n + k]
+    d = amp * sin_t
+    d_int = amp * (1.0 - cos_t) * p[P_INJ_INV_OMEGA * n + k]
+    d_rate = amp * p[P_INJ_OMEGA * n + k] * cos_t
+    m0 = 1.0 if inj_axis == 0.0 else 0.0
+    m1 = 1.0 if inj_axis == 1.0 else 0.0
+    m2 = 1.0 if inj_axis == 2.0 else 0.0
+    m3 = 1.0 if inj_axis == 3.0 else 0.0
+    return m0, m1, m2, m3, d, d_int, d_rate
+
+
+@njit(**JIT_INLINE)
+def _sensor_displacements(phase, y, p, meas, k, n):
+    """What the four displacement sensors of run ``k`` read (m): the local displacement at
+    each sensor plus its measurement error ``meas`` and any injected test signal."""
+    a = p[P_SENSOR_A * n + k]
+    b = p[P_SENSOR_B * n + k]
+    x_c = y[S_XC * n + k]
+    x_t = y[S_TH * n + k]
+    y_c = y[S_YC * n + k]
+    y_p = y[S_PH * n + k]
+    m0, m1, m2, m3, d, _, _ = _injection(phase, p, k, n)
+    return (x_c + a * x_t + meas[k] + m0 * d, x_c - b * x_t + meas[n + k] + m1 * d,
+            y_c + a * y_p + meas[2 * n + k] + m2 * d, y_c - b * y_p + meas[3 * n + k] + m3 * d)
+
+
+@njit(**JIT_INLINE)
+def _control_lane(phase, y, p, meas, u, k, n, ext):
     """Control voltages of run ``k`` (flattened arrays of block width ``n``).
 
     The controller reads, at each sensor, the local integral, displacement and rate (plus
     the measurement error ``meas`` of the displacement and any injected test signal), and
     the four control currents, and applies the gain matrix KMAT (see layout.SIGNALS).
+    ``ext`` (a compile-time constant): the state has the extension rows; then a run with a
+    derivative filter reads the filtered rate (s - z)/tau instead of the sensor's rate, and
+    with the exact coil model the control current is (i - j)/2, half the difference of
+    the two coils' currents.
     """
     a = p[P_SENSOR_A * n + k]
     b = p[P_SENSOR_B * n + k]
     w_x = y[S_WXC * n + k]
     w_t = y[S_WTH * n + k]
-    x_c = y[S_XC * n + k]
-    x_t = y[S_TH * n + k]
     v_x = y[S_VXC * n + k]
     v_t = y[S_VTH * n + k]
     w_y = y[S_WYC * n + k]
     w_p = y[S_WPH * n + k]
-    y_c = y[S_YC * n + k]
-    y_p = y[S_PH * n + k]
     v_y = y[S_VYC * n + k]
     v_p = y[S_VPH * n + k]
-    # sensor injection d = A sin(Omega t) on one axis: its integral and rate enter too
-    inj_axis = p[P_INJ_AXIS * n + k]
-    amp = p[P_INJ_AMP * n + k]
-    omega = p[P_INJ_OMEGA * n + k]
-    cos_t = phase[2 * n + k]
-    sin_t = phase[3 * n + k]
-    d = amp * sin_t
-    d_int = amp * (1.0 - cos_t) * p[P_INJ_INV_OMEGA * n + k]
-    d_rate = amp * omega * cos_t
-    m0 = 1.0 if inj_axis == 0.0 else 0.0
-    m1 = 1.0 if inj_axis == 1.0 else 0.0
-    m2 = 1.0 if inj_axis == 2.0 else 0.0
-    m3 = 1.0 if inj_axis == 3.0 else 0.0
+    m0, m1, m2, m3, _, d_int, d_rate = _injection(phase, p, k, n)
     s0 = w_x + a * w_t + m0 * d_int
     s1 = w_x - b * w_t + m1 * d_int
     s2 = w_y + a * w_p + m2 * d_int
     s3 = w_y - b * w_p + m3 * d_int
-    s4 = x_c + a * x_t + meas[k] + m0 * d
-    s5 = x_c - b * x_t + meas[n + k] + m1 * d
-    s6 = y_c + a * y_p + meas[2 * n + k] + m2 * d
-    s7 = y_c - b * y_p + meas[3 * n + k] + m3 * d
+    s4, s5, s6, s7 = _sensor_displacements(phase, y, p, meas, k, n)
     s8 = v_x + a * v_t + m0 * d_rate
     s9 = v_x - b * v_t + m1 * d_rate
     s10 = v_y + a * v_p + m2 * d_rate
@@ -133,6 +164,18 @@ def _control_lane(phase, y, p, meas, u, k, n):
     s13 = y[S_I2 * n + k]
     s14 = y[S_I3 * n + k]
     s15 = y[S_I4 * n + k]
+    if ext:  # blends, not branches (see _axis)
+        rate = p[P_DERIV_RATE * n + k]
+        f = 1.0 if rate > 0.0 else 0.0
+        s8 += f * ((s4 - y[S_Z1 * n + k]) * rate - s8)
+        s9 += f * ((s5 - y[S_Z2 * n + k]) * rate - s9)
+        s10 += f * ((s6 - y[S_Z3 * n + k]) * rate - s10)
+        s11 += f * ((s7 - y[S_Z4 * n + k]) * rate - s11)
+        e = p[P_COIL_EXACT * n + k]
+        s12 -= 0.5 * e * (s12 + y[S_J1 * n + k])
+        s13 -= 0.5 * e * (s13 + y[S_J2 * n + k])
+        s14 -= 0.5 * e * (s14 + y[S_J3 * n + k])
+        s15 -= 0.5 * e * (s15 + y[S_J4 * n + k])
     for j in range(4):
         r = (P_KMAT + 16 * j) * n + k
         u[j * n + k] = (p[r] * s0 + p[r + n] * s1 + p[r + 2 * n] * s2 + p[r + 3 * n] * s3
@@ -143,8 +186,13 @@ def _control_lane(phase, y, p, meas, u, k, n):
 
 
 @njit(**JIT_INLINE)
-def _rhs_lane(phase, y, u, p, dy, k, n):
-    """Derivatives of run ``k``: the physics, written once (see the module docstring)."""
+def _rhs_lane(phase, y, u, p, meas, dy, k, n, ext):
+    """Derivatives of run ``k``: the physics, written once (see the module docstring).
+
+    ``ext`` (a compile-time constant): the state has the extension rows of layout
+    (coil-2 currents, derivative filters); they are used where the run's parameters ask
+    for them and held constant otherwise.
+    """
     inv_m = p[P_INV_MASS * n + k]
     inv_Jr = p[P_INV_JR * n + k]
     a = p[P_A * n + k]
@@ -171,14 +219,19 @@ def _rhs_lane(phase, y, u, p, dy, k, n):
     u1 = u[n + k]
     u2 = u[2 * n + k]
     u3 = u[3 * n + k]
-    fA, diA = _axis(K0, inv_K0, h, I0, R, floor, i_max, xc + a * th, vxc + a * vth,
-                    y[S_I1 * n + k], min(max(u0, -u_max), u_max))
-    fB, diB = _axis(K0, inv_K0, h, I0, R, floor, i_max, xc - b * th, vxc - b * vth,
-                    y[S_I2 * n + k], min(max(u1, -u_max), u_max))
-    gA, di3 = _axis(K0, inv_K0, h, I0, R, floor, i_max, yc + a * ph, vyc + a * vph,
-                    y[S_I3 * n + k], min(max(u2, -u_max), u_max))
-    gB, di4 = _axis(K0, inv_K0, h, I0, R, floor, i_max, yc - b * ph, vyc - b * vph,
-                    y[S_I4 * n + k], min(max(u3, -u_max), u_max))
+    exact = p[P_COIL_EXACT * n + k] if ext else 0.0
+    j1 = y[S_J1 * n + k] if ext else 0.0
+    j2 = y[S_J2 * n + k] if ext else 0.0
+    j3 = y[S_J3 * n + k] if ext else 0.0
+    j4 = y[S_J4 * n + k] if ext else 0.0
+    fA, diA, dj1 = _axis(K0, inv_K0, h, I0, R, floor, i_max, xc + a * th, vxc + a * vth,
+                         y[S_I1 * n + k], j1, min(max(u0, -u_max), u_max), exact)
+    fB, diB, dj2 = _axis(K0, inv_K0, h, I0, R, floor, i_max, xc - b * th, vxc - b * vth,
+                         y[S_I2 * n + k], j2, min(max(u1, -u_max), u_max), exact)
+    gA, di3, dj3 = _axis(K0, inv_K0, h, I0, R, floor, i_max, yc + a * ph, vyc + a * vph,
+                         y[S_I3 * n + k], j3, min(max(u2, -u_max), u_max), exact)
+    gB, di4, dj4 = _axis(K0, inv_K0, h, I0, R, floor, i_max, yc - b * ph, vyc - b * vph,
+                         y[S_I4 * n + k], j4, min(max(u3, -u_max), u_max), exact)
     # anti-windup: a plane's integrators hold while one of its voltages saturates
     aw = p[P_ANTIWINDUP * n + k]
     hold_x = 1.0 - aw * (1.0 if (abs(u0) > u_max or abs(u1) > u_max) else 0.0)
@@ -210,36 +263,52 @@ def _rhs_lane(phase, y, u, p, dy, k, n):
     dy[S_I2 * n + k] = diB
     dy[S_I3 * n + k] = di3
     dy[S_I4 * n + k] = di4
+    if ext:
+        dy[S_J1 * n + k] = dj1
+        dy[S_J2 * n + k] = dj2
+        dy[S_J3 * n + k] = dj3
+        dy[S_J4 * n + k] = dj4
+        # derivative filters: z' = (s - z)/tau on what each sensor reads (0: held)
+        rate = p[P_DERIV_RATE * n + k]
+        s4, s5, s6, s7 = _sensor_displacements(phase, y, p, meas, k, n)
+        dy[S_Z1 * n + k] = (s4 - y[S_Z1 * n + k]) * rate
+        dy[S_Z2 * n + k] = (s5 - y[S_Z2 * n + k]) * rate
+        dy[S_Z3 * n + k] = (s6 - y[S_Z3 * n + k]) * rate
+        dy[S_Z4 * n + k] = (s7 - y[S_Z4 * n + k]) * rate
 
 
 @njit(**JIT_INLINE)
-def control_voltages_flat(phase, y, p, meas, u, n):
-    """Control voltages u (4*n) of a block of ``n`` runs from states y (16*n), params p.
+def control_voltages_flat(phase, y, p, meas, u, n, ext):
+    """Control voltages u (4*n) of a block of ``n`` runs from states y, params p.
 
     ``phase`` (4*n) holds the unbalance and injection phases (see plant_rhs_flat);
-    ``meas`` (4*n) the measurement errors of the four displacement sensors, m.
+    ``meas`` (4*n) the measurement errors of the four displacement sensors, m; ``ext``
+    (a compile-time constant): y has the extension rows (N_STATES_EXT*n) or not
+    (N_STATES*n).
     """
     for k in range(n):
-        _control_lane(phase, y, p, meas, u, k, n)
+        _control_lane(phase, y, p, meas, u, k, n, ext)
 
 
 control_voltages_flat_call = njit(**JIT)(control_voltages_flat.py_func)
-""":func:`control_voltages_flat` compiled once as a function of its own, for the call sites
-outside an integrator's inner loop: inlining the controller there too would multiply the
-compile time without making a run faster."""
+""":func:`control_voltages_flat` compiled once as a function of its own (for each state
+layout ``ext`` it is called with as a constant), for the call sites outside an
+integrator's inner loop: inlining the controller there too would multiply the compile time
+without making a run faster."""
 
 
 @njit(**JIT_INLINE)
-def plant_rhs_flat(phase, y, u, p, dy, n):
-    """Derivatives dy (16*n) of a block of ``n`` runs for held voltages u (4*n).
+def plant_rhs_flat(phase, y, u, p, meas, dy, n, ext):
+    """Derivatives dy of a block of ``n`` runs for held voltages u (4*n).
 
     ``phase`` (4*n) holds cos(omega t), sin(omega t) (the unbalance phase) and
     cos(Omega t), sin(Omega t) (the phase of a sensor injection) of each run: the only way
     time enters the model (the integrators advance them by rotation instead of calling
-    trigonometric functions at every stage).
+    trigonometric functions at every stage). ``meas`` (4*n): the sensors' measurement
+    errors (m), read by the derivative filters; ``ext``: as :func:`control_voltages_flat`.
     """
     for k in range(n):
-        _rhs_lane(phase, y, u, p, dy, k, n)
+        _rhs_lane(phase, y, u, p, meas, dy, k, n, ext)
 
 
 @njit(**JIT_INLINE)
@@ -255,14 +324,58 @@ def unbalance_phase_flat(t, p, phase, n):
         phase[3 * n + k] = math.sin(ot)
 
 
+# The 2-D wrappers' compiled entries, one per layout (a program compiles only the one it
+# uses; the layout is a constant in each, so the other's code is not even generated).
+@njit(**JIT_INLINE)
+def _control_2d(y, p, u, t, ext):
+    n = y.shape[1]
+    phase = np.empty(4 * n)
+    unbalance_phase_flat(t, p.reshape(-1), phase, n)
+    control_voltages_flat(phase, y.reshape(-1), p.reshape(-1), np.zeros(4 * n), u.reshape(-1),
+                          n, ext)
+
+
 @njit(**JIT)
+def _control_2d_base(y, p, u, t):
+    _control_2d(y, p, u, t, False)
+
+
+@njit(**JIT)
+def _control_2d_ext(y, p, u, t):
+    _control_2d(y, p, u, t, True)
+
+
+@njit(**JIT_INLINE)
+def _plant_2d(phase, y, u, p, dy, ext):
+    n = y.shape[1]
+    plant_rhs_flat(phase.reshape(-1), y.reshape(-1), u.reshape(-1), p.reshape(-1),
+                   np.zeros(4 * n), dy.reshape(-1), n, ext)
+
+
+@njit(**JIT)
+def _plant_2d_base(phase, y, u, p, dy):
+    _plant_2d(phase, y, u, p, dy, False)
+
+
+@njit(**JIT)
+def _plant_2d_ext(phase, y, u, p, dy):
+    _plant_2d(phase, y, u, p, dy, True)
+
+
+def _rows(y) -> bool:
+    """Whether the state array ``y`` (rows, M) has the extension rows (checked)."""
+    if y.shape[0] not in (N_STATES, N_STATES_EXT):
+        raise ValueError(f"states: {y.shape[0]} rows; expected {N_STATES} or {N_STATES_EXT}")
+    return y.shape[0] == N_STATES_EXT
+
+
 def control_voltages(y, p, u, t=0.0):
     """State-feedback control voltages of the four axes (ideal sensors).
 
     Parameters
     ----------
-    y : ndarray, shape (16, M)
-        States (eq. 24 order), C-contiguous.
+    y : ndarray, shape (ns, M)
+        States (eq. 24 order; ns = 16, or 24 with the extension rows), C-contiguous.
     p : ndarray, shape (N_PARAMS, M)
         Parameters.
     u : ndarray, shape (4, M)
@@ -270,14 +383,9 @@ def control_voltages(y, p, u, t=0.0):
     t : float
         Time, s (phase of a sensor injection, if any).
     """
-    n = y.shape[1]
-    phase = np.empty(4 * n)
-    unbalance_phase_flat(t, p.reshape(-1), phase, n)
-    control_voltages_flat(phase, y.reshape(-1), p.reshape(-1), np.zeros(4 * n), u.reshape(-1),
-                          n)
+    (_control_2d_ext if _rows(y) else _control_2d_base)(y, p, u, float(t))
 
 
-@njit(**JIT)
 def plant_rhs_phase(phase, y, u, p, dy):
     """Time derivative of the rotor-and-coils states for given control voltages.
 
@@ -286,17 +394,16 @@ def plant_rhs_phase(phase, y, u, p, dy):
     phase : ndarray, shape (4, M)
         cos(omega t), sin(omega t), cos(Omega t), sin(Omega t) of each run (unbalance and
         injection phases).
-    y : ndarray, shape (16, M)
-        States.
+    y : ndarray, shape (ns, M)
+        States (ns = 16, or 24 with the extension rows).
     u : ndarray, shape (4, M)
         Control voltages of axes xA, xB, yA, yB, V (held or continuous).
     p : ndarray, shape (N_PARAMS, M)
         Parameters.
-    dy : ndarray, shape (16, M)
+    dy : ndarray, shape (ns, M)
         Output: derivatives.
     """
-    plant_rhs_flat(phase.reshape(-1), y.reshape(-1), u.reshape(-1), p.reshape(-1),
-                   dy.reshape(-1), y.shape[1])
+    (_plant_2d_ext if _rows(y) else _plant_2d_base)(phase, y, u, p, dy)
 
 
 @njit(**JIT)
@@ -305,15 +412,13 @@ def unbalance_phase(t, p, phase):
     unbalance_phase_flat(t, p.reshape(-1), phase.reshape(-1), p.shape[1])
 
 
-@njit(**JIT)
 def plant_rhs(t, y, u, p, dy):
     """:func:`plant_rhs_phase` at time ``t`` (s): computes the unbalance phase first."""
     phase = np.empty((4, y.shape[1]))
-    unbalance_phase(t, p, phase)
+    unbalance_phase(float(t), p, phase)
     plant_rhs_phase(phase, y, u, p, dy)
 
 
-@njit(**JIT)
 def closed_loop_rhs(t, y, p, u, dy):
     """Derivative with continuous state feedback: ``control_voltages`` then ``plant_rhs``.
 
@@ -329,7 +434,7 @@ def local_displacements(states, p, out):
 
     Parameters
     ----------
-    states : ndarray, shape (n_samples, 16)
+    states : ndarray, shape (n_samples, ns)
         States of one run, one row per sample.
     p : ndarray, shape (N_PARAMS,)
         Parameters of the run.

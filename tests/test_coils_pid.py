@@ -1,0 +1,251 @@
+"""The exact per-coil electromagnet model (eq. 11, 20 states) and the PID controller with a
+derivative filter (4 filter states): the extension rows of the state layout.
+
+Each test checks a property a wrong implementation fails: the linearised exact model is
+the simplified one plus four decoupled common-mode current poles at -R/L0; the two models
+agree at small amplitude; a derivative filter far above the loop's bandwidth gives the
+ideal-rate controller back; every path (single run, batch, DOPRI5, linear analyses) agrees
+on the extended model.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from ambrotor.batch import simulate_batch
+from ambrotor.campbell import campbell
+from ambrotor.control.design import (
+    design_controller, filtered_closed_loop_poles, rotor_closed_loop_poles,
+)
+from ambrotor.errors import ConfigError
+from ambrotor.linear import closed_loop_matrix, rotor_jacobians, static_equilibria
+from ambrotor.magnet import magnet_constants
+from ambrotor.models.layout import (
+    N_STATES, N_STATES_EXT, P_DERIV_RATE, S_I1, S_J1, S_XC, S_Z1, active_states,
+)
+from ambrotor.scenarios import Scenario, pack_run
+from ambrotor.sensitivity import axis_sensitivity_system, nonlinear_sensitivity, _response
+from ambrotor.simulate import simulate
+
+
+@pytest.fixture(scope="module")
+def exact(l75):
+    return l75.replace(model={"coils": "exact"})
+
+
+@pytest.fixture(scope="module")
+def pid(l75):
+    return l75.replace(control={"method": "pid"})
+
+
+def _params(config, **scenario):
+    p, _, _ = pack_run(config, Scenario("initial", amplitude=0.0, **scenario))
+    return p
+
+
+def _match_sorted(a, b):
+    """Pair the eigenvalues of ``b`` with those of ``a`` (nearest first); returns b reordered."""
+    b = list(b)
+    out = []
+    for x in a:
+        k = int(np.argmin([abs(x - y) for y in b]))
+        out.append(b.pop(k))
+    return np.array(out)
+
+
+# --- exact coil model -------------------------------------------------------------------
+
+def test_exact_model_adds_four_coil_states_and_names_them(exact):
+    r = simulate(exact, "fig9_step", duration=0.02)
+    assert r.states.shape[1] == N_STATES_EXT
+    assert r.state_names[S_J1] == "j1" and r.state_names[S_Z1] == "z_xA"
+    assert list(active_states(_params(exact))) == list(range(N_STATES)) + [16, 17, 18, 19]
+    assert "j1" in r.signals
+
+
+def test_exact_model_linearises_to_the_simplified_one_plus_common_mode_poles(l75, exact):
+    """Linearised about the centre, the differential current (i - j)/2 of each pair obeys
+    the simplified model's equation and the common mode (i + j)/2 decays alone at -R/L0."""
+    simplified = np.linalg.eigvals(closed_loop_matrix(_params(l75)))
+    full = np.linalg.eigvals(closed_loop_matrix(_params(exact)))
+    assert full.size == 20
+    L0 = magnet_constants(l75.bearing).L0
+    common = -l75.bearing.resistance / L0
+    expected = np.concatenate([simplified, np.full(4, common)])
+    got = _match_sorted(expected, full)
+    scale = np.abs(expected) + 1.0
+    assert np.max(np.abs(got - expected) / scale) < 1e-5
+
+
+def test_exact_and_simplified_coils_agree_at_small_amplitude_only(l75, exact):
+    small = Scenario("step", "xc", 1e-7)
+    s = simulate(l75, small, duration=0.2)
+    e = simulate(exact, small, duration=0.2)
+    np.testing.assert_allclose(e["xc"], s["xc"], rtol=0, atol=1e-4 * 1e-7)
+    # coil 2 follows -i to first order (the differential drive)
+    i, j = e.states[:, S_I1], e.states[:, S_J1]
+    assert np.max(np.abs(i + j)) < 1e-3 * np.max(np.abs(i))
+    # at the paper's 0.1 mm the approximation of eq. 12 shows (second order in x/h)
+    big = Scenario("step", "xc", 1e-4)
+    s = simulate(l75, big, duration=0.2)
+    e = simulate(exact, big, duration=0.2)
+    diff = np.max(np.abs(e["xc"] - s["xc"])) / 1e-4
+    assert 1e-5 < diff < 0.1
+
+
+def test_exact_model_equilibrium_under_load_has_coil_two_at_minus_i(exact):
+    p, _, _ = pack_run(exact, Scenario("initial", amplitude=0.0, load=(5.0, 0.0)))
+    y = static_equilibria(p.reshape(-1, 1))[:, 0]
+    assert y.shape == (N_STATES_EXT,)
+    assert abs(y[S_I1]) > 1e-3
+    np.testing.assert_allclose(y[S_J1:S_J1 + 4], -y[S_I1:S_I1 + 4], rtol=1e-9, atol=1e-12)
+
+
+def test_extended_model_agrees_on_every_path(exact):
+    """Single run, batch (SIMD blocks, parallel) and the tolerance-controlled DOPRI5 give
+    the same indices for the extended model."""
+    single = simulate(exact, "fig9_impulse", duration=0.05)
+    batch = simulate_batch(exact, {"scenario": ["fig9_impulse"] * 3, "duration": 0.05})
+    for k in range(3):
+        assert batch.indices["peak_displacement"][k] == pytest.approx(
+            single.indices.peak_displacement, rel=1e-12)
+        assert batch.indices["peak_current"][k] == pytest.approx(
+            single.indices.peak_current, rel=1e-12)
+    dopri = simulate(exact, "fig9_impulse", duration=0.05, method="dopri5", rtol=1e-10,
+                     atol=1e-14)
+    assert dopri.states.shape[1] == N_STATES_EXT
+    assert dopri.indices.peak_displacement == pytest.approx(single.indices.peak_displacement,
+                                                            rel=1e-3)
+
+
+def test_exact_model_campbell_keeps_the_common_mode_poles_real(l75, exact):
+    res = campbell(exact, max_speed_rpm=24000.0, points=5)
+    assert res.eigenvalues.shape[1] == 10
+    L0 = magnet_constants(l75.bearing).L0
+    common = -l75.bearing.resistance / L0
+    # two complex-coordinate modes (xA+j yA, xB+j yB common modes) at -R/L0 at every speed
+    near = np.abs(res.eigenvalues - common) < 1e-4 * abs(common)
+    assert np.all(near.sum(axis=1) == 2)
+    assert res.instability_speed_rpm is None
+
+
+# --- PID with a derivative filter -------------------------------------------------------
+
+def test_pid_design_poles_include_the_filter_and_tend_to_the_ideal_ones(l75):
+    d = design_controller(l75.replace(control={"method": "pid", "gains": None,
+                                               "overshoot": 0.1, "settling_time": 0.1}))
+    assert d.method == "pid" and d.closed_loop_poles.size == 5
+    assert d.derivative_filter_rate == pytest.approx(2 * math.pi * 1000.0)
+    A, B = d.plant
+    ideal = np.linalg.eigvals(A + B @ d.gains.reshape(1, -1))
+    fast = filtered_closed_loop_poles(A, B, d.gains, 1e8)
+    # one pole near -rate, the other four at the ideal ones
+    assert np.min(np.abs(fast + 1e8)) < 1e-2 * 1e8
+    slow_four = _match_sorted(ideal, fast)
+    np.testing.assert_allclose(slow_four, ideal, rtol=1e-4)
+
+
+def test_pid_rotor_has_four_filter_states_and_is_stable_at_one_khz(pid):
+    poles = rotor_closed_loop_poles(pid)
+    for label in ("rest", "running"):
+        assert poles[label].size == 20
+        assert np.max(poles[label].real) < 0
+
+
+def test_pid_tends_to_ideal_rate_feedback_as_the_filter_gets_faster(l75):
+    """The filter's lag is first order in 1/cut-off: ten times the cut-off, a tenth of the
+    difference to the ideal rate sensor."""
+    scenario = Scenario("step", "xc", 1e-5)
+    opts = dict(duration=0.2, method="dopri5", rtol=1e-9, atol=1e-15)
+    ideal = simulate(l75, scenario, **opts)["xc"]
+    diffs = []
+    for hz in (1e3, 1e4, 1e5):
+        r = simulate(l75.replace(control={"method": "pid", "derivative_filter_hz": hz}),
+                     scenario, **opts)["xc"]
+        diffs.append(np.max(np.abs(r - ideal)))
+    assert diffs[0] > 1e-3 * 1e-5  # the default 1 kHz filter changes the step measurably
+    assert diffs[2] < 1e-2 * 1e-5
+    for coarse, fine in zip(diffs, diffs[1:]):
+        assert 0.05 < fine / coarse < 0.2
+
+
+def test_a_filter_too_fast_for_the_rk4_step_is_refused(l75):
+    from ambrotor.errors import ScenarioError
+
+    fast = l75.replace(control={"method": "pid", "derivative_filter_hz": 1e5})
+    with pytest.raises(ScenarioError, match="derivative filter.*substeps"):
+        simulate(fast, "fig9_step", duration=0.01)
+    r = simulate(fast, "fig9_step", duration=0.01, substeps=64)
+    assert r.indices.stable
+
+
+def test_pid_filter_state_tracks_the_sensor(pid):
+    r = simulate(pid, Scenario("step", "xc", 1e-5), duration=0.3)
+    # after the transient the filtered displacement equals the sensor's (rate -> 0)
+    np.testing.assert_allclose(r.states[-1, S_Z1], r["xA"][-1], rtol=0, atol=1e-3 * 1e-5)
+    p = _params(pid)
+    assert p[P_DERIV_RATE] == pytest.approx(2 * math.pi * 1000.0)
+
+
+def test_pid_sensitivity_matches_the_nonlinear_model(pid):
+    """The injection enters the derivative filter as well as the controller: the linear
+    sensitivity with that path equals a frequency sweep of the nonlinear model."""
+    p = _params(pid)
+    sys = axis_sensitivity_system(p, "xA")
+    f = np.array([40.0, 200.0])
+    lin = _response(sys, 2 * math.pi * f)
+    sim = nonlinear_sensitivity(pid, "xA", f, amplitude=1e-7, settle=0.25, window=0.05)
+    np.testing.assert_allclose(sim, lin, rtol=2e-3)
+
+
+def test_pid_jacobian_is_the_full_extended_layout(pid):
+    A, B, K = rotor_jacobians(_params(pid))
+    assert A.shape == (N_STATES_EXT, N_STATES_EXT) and K.shape == (4, N_STATES_EXT)
+    # the controller reads each axis's filter state (the derivative), not the rates
+    K3 = pid.control.gains[2]
+    rate = 2 * math.pi * 1000.0
+    np.testing.assert_allclose(K[:, S_Z1:S_Z1 + 4], -K3 * rate * np.eye(4), rtol=1e-6)
+    from ambrotor.models.layout import S_VXC, S_VYC
+
+    assert np.all(K[:, [S_VXC, S_VYC]] == 0.0)
+
+
+# --- configuration errors ---------------------------------------------------------------
+
+def test_derivative_filter_is_refused_for_other_methods(l75):
+    with pytest.raises(ConfigError, match="derivative_filter_hz"):
+        l75.replace(control={"derivative_filter_hz": 500.0})
+
+
+def test_unknown_coil_model_is_refused(l75):
+    with pytest.raises(ConfigError, match="coils"):
+        l75.replace(model={"coils": "approximate"})
+
+
+def test_nonpositive_filter_cutoff_is_refused(l75):
+    with pytest.raises(ConfigError, match="derivative_filter_hz"):
+        l75.replace(control={"method": "pid", "derivative_filter_hz": 0.0})
+
+
+# --- command line -----------------------------------------------------------------------
+
+def test_cli_design_reports_the_pid_filter_and_its_20_state_poles(tmp_path, pid, capsys):
+    import json
+
+    from ambrotor.cli import main
+    from ambrotor.config import dump_config
+
+    path = tmp_path / "pid.toml"
+    path.write_text(dump_config(pid), encoding="utf-8")
+    assert main(["design", "--config", str(path), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["method"] == "pid"
+    assert data["derivative_filter_hz"] == pytest.approx(1000.0)
+    assert len(data["closed_loop_poles"]) == 5
+    assert len(data["rotor_poles"]["configured"]["rest"]) == 20
+    assert main(["design", "--config", str(path)]) == 0
+    text = capsys.readouterr().out
+    assert "derivative filter: 1000 Hz" in text and "20-state rotor" in text
