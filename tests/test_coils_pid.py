@@ -96,6 +96,28 @@ def test_exact_and_simplified_coils_agree_at_small_amplitude_only(l75, exact):
     assert 1e-5 < diff < 0.1
 
 
+@pytest.mark.parametrize("coils", ["exact", "simplified"])
+def test_rotor_translation_equals_the_independent_one_dof_bearing(l75, coils):
+    """A set-point step of xc on the symmetric rotor moves both bearings alike: each is the
+    1-DOF bearing of models/bearing.py (a separate implementation of eqs. 11 and 12)
+    carrying half the mass. Large step (0.3 mm, half the gap), where the two coil models
+    differ by far more than the tolerance."""
+    from ambrotor.simulate import simulate_bearing
+
+    step = 3e-4
+    cfg = l75.replace(model={"coils": coils}, control={"design_mass": l75.rotor.mass / 2})
+    t_b, y_b = simulate_bearing(cfg, exact=coils == "exact", step=step, duration=0.1,
+                                rtol=1e-11, atol=1e-15)
+    rotor = simulate(cfg, Scenario("step", "xc", step), duration=0.1, method="dopri5",
+                     rtol=1e-11, atol=1e-15, dt=t_b[1] - t_b[0])
+    n = min(len(t_b), len(rotor.t))
+    np.testing.assert_allclose(rotor.t[:n], t_b[:n], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rotor["xc"][:n], y_b[:n, 1], rtol=0, atol=1e-6 * step)
+    other = simulate_bearing(cfg, exact=coils != "exact", step=step, duration=0.1,
+                             rtol=1e-11, atol=1e-15)[1]
+    assert np.max(np.abs(other[:n, 1] - y_b[:n, 1])) > 1e-3 * step
+
+
 def test_exact_model_equilibrium_under_load_has_coil_two_at_minus_i(exact):
     p, _, _ = pack_run(exact, Scenario("initial", amplitude=0.0, load=(5.0, 0.0)))
     y = static_equilibria(p.reshape(-1, 1))[:, 0]

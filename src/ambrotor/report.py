@@ -327,7 +327,7 @@ def _hardware_sections(config, runs, figures) -> dict:
     out["coil_models"] = {
         m: {"largest_real_pole_rest": float(np.max(coil_poles[m]["rest"].real)),
             "largest_real_pole_running": float(np.max(coil_poles[m]["running"].real)),
-            "cases": {n: _case_row(r.indices.to_dict()) for n, r in runs_m.items()}}
+            "cases": {n: r.indices.to_dict() for n, r in runs_m.items()}}
         for m, runs_m in coil_runs.items()}
     rows = []
     for n in names:
