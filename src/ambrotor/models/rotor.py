@@ -47,7 +47,7 @@ import math
 import numpy as np
 from numba import njit
 
-from .._jit import JIT, JIT_INLINE
+from .._jit import JIT, JIT_INLINE, JIT_KERNEL
 
 
 from ..magnet import magnet_force_inv
@@ -128,6 +128,52 @@ def _sensor_displacements(phase, y, p, meas, k, n):
             y_c + a * y_p + meas[2 * n + k] + m2 * d, y_c - b * y_p + meas[3 * n + k] + m3 * d)
 
 
+# --- the extension rows (coil-2 currents, derivative filters) -----------------------------
+# Functions of their own, called from the lanes under ``if ext:`` (a constant: the call is
+# folded away in the 16-row code): inlined, their code would be carried through every
+# level of inlining and compiled into the 16-row kernels too (measured: a third more
+# compile time). Per run they blend, without branches (see _axis).
+
+@njit(**JIT_KERNEL)
+def _extension_signals(y, p, k, n, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15):
+    """Controller signals s8..s15 of run ``k`` with the extension rows: with a derivative
+    filter the rates are (s - z)/tau instead of the sensors' rates; with the exact coil
+    model the control currents are (i - j)/2."""
+    rate = p[P_DERIV_RATE * n + k]
+    f = 1.0 if rate > 0.0 else 0.0
+    e = 0.5 * p[P_COIL_EXACT * n + k]
+    return (s8 + f * ((s4 - y[S_Z1 * n + k]) * rate - s8),
+            s9 + f * ((s5 - y[S_Z2 * n + k]) * rate - s9),
+            s10 + f * ((s6 - y[S_Z3 * n + k]) * rate - s10),
+            s11 + f * ((s7 - y[S_Z4 * n + k]) * rate - s11),
+            s12 - e * (s12 + y[S_J1 * n + k]), s13 - e * (s13 + y[S_J2 * n + k]),
+            s14 - e * (s14 + y[S_J3 * n + k]), s15 - e * (s15 + y[S_J4 * n + k]))
+
+
+@njit(**JIT_KERNEL)
+def _coil2_states(y, p, k, n):
+    """(exact, j1, j2, j3, j4) of run ``k``: the exact-coil flag (1.0 or 0.0) and the
+    coil-2 current deviations, A."""
+    return (p[P_COIL_EXACT * n + k], y[S_J1 * n + k], y[S_J2 * n + k], y[S_J3 * n + k],
+            y[S_J4 * n + k])
+
+
+@njit(**JIT_KERNEL)
+def _extension_rates(phase, y, p, meas, dy, k, n, dj1, dj2, dj3, dj4):
+    """Derivatives of the extension rows of run ``k``: the coil-2 current rates, and the
+    filters' z' = (s - z)/tau on what each sensor reads (0: held)."""
+    dy[S_J1 * n + k] = dj1
+    dy[S_J2 * n + k] = dj2
+    dy[S_J3 * n + k] = dj3
+    dy[S_J4 * n + k] = dj4
+    rate = p[P_DERIV_RATE * n + k]
+    s4, s5, s6, s7 = _sensor_displacements(phase, y, p, meas, k, n)
+    dy[S_Z1 * n + k] = (s4 - y[S_Z1 * n + k]) * rate
+    dy[S_Z2 * n + k] = (s5 - y[S_Z2 * n + k]) * rate
+    dy[S_Z3 * n + k] = (s6 - y[S_Z3 * n + k]) * rate
+    dy[S_Z4 * n + k] = (s7 - y[S_Z4 * n + k]) * rate
+
+
 @njit(**JIT_INLINE)
 def _control_lane(phase, y, p, meas, u, k, n, ext):
     """Control voltages of run ``k`` (flattened arrays of block width ``n``).
@@ -144,18 +190,26 @@ def _control_lane(phase, y, p, meas, u, k, n, ext):
     b = p[P_SENSOR_B * n + k]
     w_x = y[S_WXC * n + k]
     w_t = y[S_WTH * n + k]
+    x_c = y[S_XC * n + k]
+    x_t = y[S_TH * n + k]
     v_x = y[S_VXC * n + k]
     v_t = y[S_VTH * n + k]
     w_y = y[S_WYC * n + k]
     w_p = y[S_WPH * n + k]
+    y_c = y[S_YC * n + k]
+    y_p = y[S_PH * n + k]
     v_y = y[S_VYC * n + k]
     v_p = y[S_VPH * n + k]
-    m0, m1, m2, m3, _, d_int, d_rate = _injection(phase, p, k, n)
+    # (written out, not through _sensor_displacements: each inlined call is compile time)
+    m0, m1, m2, m3, d, d_int, d_rate = _injection(phase, p, k, n)
     s0 = w_x + a * w_t + m0 * d_int
     s1 = w_x - b * w_t + m1 * d_int
     s2 = w_y + a * w_p + m2 * d_int
     s3 = w_y - b * w_p + m3 * d_int
-    s4, s5, s6, s7 = _sensor_displacements(phase, y, p, meas, k, n)
+    s4 = x_c + a * x_t + meas[k] + m0 * d
+    s5 = x_c - b * x_t + meas[n + k] + m1 * d
+    s6 = y_c + a * y_p + meas[2 * n + k] + m2 * d
+    s7 = y_c - b * y_p + meas[3 * n + k] + m3 * d
     s8 = v_x + a * v_t + m0 * d_rate
     s9 = v_x - b * v_t + m1 * d_rate
     s10 = v_y + a * v_p + m2 * d_rate
@@ -164,18 +218,9 @@ def _control_lane(phase, y, p, meas, u, k, n, ext):
     s13 = y[S_I2 * n + k]
     s14 = y[S_I3 * n + k]
     s15 = y[S_I4 * n + k]
-    if ext:  # blends, not branches (see _axis)
-        rate = p[P_DERIV_RATE * n + k]
-        f = 1.0 if rate > 0.0 else 0.0
-        s8 += f * ((s4 - y[S_Z1 * n + k]) * rate - s8)
-        s9 += f * ((s5 - y[S_Z2 * n + k]) * rate - s9)
-        s10 += f * ((s6 - y[S_Z3 * n + k]) * rate - s10)
-        s11 += f * ((s7 - y[S_Z4 * n + k]) * rate - s11)
-        e = p[P_COIL_EXACT * n + k]
-        s12 -= 0.5 * e * (s12 + y[S_J1 * n + k])
-        s13 -= 0.5 * e * (s13 + y[S_J2 * n + k])
-        s14 -= 0.5 * e * (s14 + y[S_J3 * n + k])
-        s15 -= 0.5 * e * (s15 + y[S_J4 * n + k])
+    if ext:
+        s8, s9, s10, s11, s12, s13, s14, s15 = _extension_signals(
+            y, p, k, n, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15)
     for j in range(4):
         r = (P_KMAT + 16 * j) * n + k
         u[j * n + k] = (p[r] * s0 + p[r + n] * s1 + p[r + 2 * n] * s2 + p[r + 3 * n] * s3
@@ -219,11 +264,10 @@ def _rhs_lane(phase, y, u, p, meas, dy, k, n, ext):
     u1 = u[n + k]
     u2 = u[2 * n + k]
     u3 = u[3 * n + k]
-    exact = p[P_COIL_EXACT * n + k] if ext else 0.0
-    j1 = y[S_J1 * n + k] if ext else 0.0
-    j2 = y[S_J2 * n + k] if ext else 0.0
-    j3 = y[S_J3 * n + k] if ext else 0.0
-    j4 = y[S_J4 * n + k] if ext else 0.0
+    if ext:
+        exact, j1, j2, j3, j4 = _coil2_states(y, p, k, n)
+    else:
+        exact, j1, j2, j3, j4 = 0.0, 0.0, 0.0, 0.0, 0.0
     fA, diA, dj1 = _axis(K0, inv_K0, h, I0, R, floor, i_max, xc + a * th, vxc + a * vth,
                          y[S_I1 * n + k], j1, min(max(u0, -u_max), u_max), exact)
     fB, diB, dj2 = _axis(K0, inv_K0, h, I0, R, floor, i_max, xc - b * th, vxc - b * vth,
@@ -264,17 +308,7 @@ def _rhs_lane(phase, y, u, p, meas, dy, k, n, ext):
     dy[S_I3 * n + k] = di3
     dy[S_I4 * n + k] = di4
     if ext:
-        dy[S_J1 * n + k] = dj1
-        dy[S_J2 * n + k] = dj2
-        dy[S_J3 * n + k] = dj3
-        dy[S_J4 * n + k] = dj4
-        # derivative filters: z' = (s - z)/tau on what each sensor reads (0: held)
-        rate = p[P_DERIV_RATE * n + k]
-        s4, s5, s6, s7 = _sensor_displacements(phase, y, p, meas, k, n)
-        dy[S_Z1 * n + k] = (s4 - y[S_Z1 * n + k]) * rate
-        dy[S_Z2 * n + k] = (s5 - y[S_Z2 * n + k]) * rate
-        dy[S_Z3 * n + k] = (s6 - y[S_Z3 * n + k]) * rate
-        dy[S_Z4 * n + k] = (s7 - y[S_Z4 * n + k]) * rate
+        _extension_rates(phase, y, p, meas, dy, k, n, dj1, dj2, dj3, dj4)
 
 
 @njit(**JIT_INLINE)
