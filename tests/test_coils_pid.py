@@ -126,6 +126,27 @@ def test_exact_model_equilibrium_under_load_has_coil_two_at_minus_i(exact):
     np.testing.assert_allclose(y[S_J1:S_J1 + 4], -y[S_I1:S_I1 + 4], rtol=1e-9, atol=1e-12)
 
 
+def test_back_emf_coupling_at_a_loaded_equilibrium(l75, exact):
+    """Why the two coil models hold different static loads: eq. 12 gives the pair coil 1's
+    back-EMF, v (I0 + i)/h, which grows with the control current; in eq. 11 the two coils'
+    back-EMFs add up, and the differential current (i - j)/2 sees v I0/h at any load."""
+    from ambrotor.models.layout import S_VXC
+
+    I0, h = l75.bearing.bias_current, l75.bearing.gap
+    rates = {}
+    for name, cfg in (("simplified", l75), ("exact", exact)):
+        p, _, _ = pack_run(cfg, Scenario("initial", amplitude=0.0, load=(8.0, 0.0)))
+        y = static_equilibria(p.reshape(-1, 1))[:, 0]
+        assert abs(y[S_XC]) < 1e-12 and y[S_I1] > 2 * I0  # centred, control current >> bias
+        A, _, _ = rotor_jacobians(p, y)
+        rates[name] = (A[S_I1, S_VXC] if name == "simplified"
+                       else 0.5 * (A[S_I1, S_VXC] - A[S_J1, S_VXC]), y[S_I1])
+    coupling, i0 = rates["simplified"]
+    assert coupling == pytest.approx((I0 + i0) / h, rel=1e-6)
+    coupling, _ = rates["exact"]
+    assert coupling == pytest.approx(I0 / h, rel=1e-6)
+
+
 def test_extended_model_agrees_on_every_path(exact):
     """Single run, batch (SIMD blocks, parallel) and the tolerance-controlled DOPRI5 give
     the same indices for the extended model."""

@@ -288,6 +288,9 @@ def test_report_compares_the_coil_models_and_includes_the_pid(built):
     # pole is the same
     assert coils["exact"]["largest_real_pole_rest"] == pytest.approx(
         coils["simplified"]["largest_real_pole_rest"], rel=1e-4)
+    # eq. 12 gives the pair coil 1's back-EMF: at a loaded equilibrium (large control
+    # current) the two models hold different loads
+    assert coils["exact"]["max_static_load"] > 1.05 * coils["simplified"]["max_static_load"]
     assert "pid" in r["controllers"]
     text = (built["dir"] / "report.html").read_text(encoding="utf-8")
     assert "Electromagnet model: exact (eq. 11) vs simplified (eq. 12)" in text

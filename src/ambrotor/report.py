@@ -324,9 +324,11 @@ def _hardware_sections(config, runs, figures) -> dict:
                  "exact": config.replace(model={"coils": "exact"})}
     coil_runs = {m: {n: simulate(cfg, n) for n in names} for m, cfg in coil_cfgs.items()}
     coil_poles = {m: rotor_closed_loop_poles(cfg) for m, cfg in coil_cfgs.items()}
+    coil_capacity = {m: max_static_load(cfg) for m, cfg in coil_cfgs.items()}
     out["coil_models"] = {
         m: {"largest_real_pole_rest": float(np.max(coil_poles[m]["rest"].real)),
             "largest_real_pole_running": float(np.max(coil_poles[m]["running"].real)),
+            "max_static_load": coil_capacity[m].max_static_load,
             "cases": {n: r.indices.to_dict() for n, r in runs_m.items()}}
         for m, runs_m in coil_runs.items()}
     rows = []
@@ -349,7 +351,11 @@ def _hardware_sections(config, runs, figures) -> dict:
         "(i + j)/2, decoupled from the motion); largest real pole, simplified / exact, at "
         f"rest: {np.max(coil_poles['simplified']['rest'].real):.4g} / "
         f"{np.max(coil_poles['exact']['rest'].real):.4g} 1/s. The nonlinear responses "
-        "below differ by what the approximation drops at finite amplitude.</p>"
+        "below differ by what the approximation drops at finite amplitude. Away from the "
+        "centre the approximation also changes the stability of a loaded equilibrium (eq. 12 "
+        "gives the pair coil 1's back-EMF): the largest static load held stably is "
+        f"{coil_capacity['simplified'].max_static_load:.4g} N with eq. 12 and "
+        f"{coil_capacity['exact'].max_static_load:.4g} N with eq. 11.</p>"
         + _table(rows, ["case", "peak displacement, um (simplified / exact)",
                         "difference", "peak current, A (simplified / exact)",
                         "stable (simplified)", "stable (exact)"])
