@@ -225,12 +225,26 @@ def test_a_filter_too_fast_for_the_rk4_step_is_refused(l75):
     assert r.indices.stable
 
 
-def test_pid_filter_state_tracks_the_sensor(pid):
-    r = simulate(pid, Scenario("step", "xc", 1e-5), duration=0.3)
-    # after the transient the filtered displacement equals the sensor's (rate -> 0)
-    np.testing.assert_allclose(r.states[-1, S_Z1], r["xA"][-1], rtol=0, atol=1e-3 * 1e-5)
+def test_pid_filter_estimates_the_sensor_rate_with_its_lag(pid):
+    """During a servo step the filter's rate estimate (s - z)/tau follows the sensor's true
+    rate delayed by about tau (a first-order lag): much closer to the true rate tau earlier
+    than to the true rate now."""
+    from ambrotor.models.layout import S_VXC
+
+    r = simulate(pid, Scenario("step", "xc", 1e-5), duration=0.05, method="dopri5",
+                 rtol=1e-10, atol=1e-16, dt=1e-5)
     p = _params(pid)
-    assert p[P_DERIV_RATE] == pytest.approx(2 * math.pi * 1000.0)
+    rate = p[P_DERIV_RATE]
+    assert rate == pytest.approx(2 * math.pi * 1000.0)
+    s = r["xA"]  # sensor A at the bearing, theta = 0 in an xc step
+    true_rate = r.states[:, S_VXC]
+    estimate = (s - r.states[:, S_Z1]) * rate
+    scale = np.max(np.abs(true_rate))
+    delayed = np.interp(r.t - 1.0 / rate, r.t, true_rate, left=0.0)
+    err_now = np.max(np.abs(estimate - true_rate)) / scale
+    err_delayed = np.max(np.abs(estimate - delayed)) / scale
+    assert 1e-3 < err_now < 0.2  # the lag shows, but the estimate is a rate estimate
+    assert err_delayed < 0.3 * err_now
 
 
 def test_pid_sensitivity_matches_the_nonlinear_model(pid):
@@ -292,3 +306,57 @@ def test_cli_design_reports_the_pid_filter_and_its_20_state_poles(tmp_path, pid,
     assert main(["design", "--config", str(path)]) == 0
     text = capsys.readouterr().out
     assert "derivative filter: 1000 Hz" in text and "20-state rotor" in text
+
+
+# --- review findings: single-feature linear analyses, coil-2 currents in the indices ----
+
+@pytest.mark.parametrize("which", ["exact", "pid"])
+def test_sensitivity_of_a_single_feature_model_is_stable_and_finite(l75, which):
+    from ambrotor.sensitivity import sensitivity
+
+    cfg = (l75.replace(model={"coils": "exact"}) if which == "exact"
+           else l75.replace(control={"method": "pid"}))
+    res = sensitivity(cfg)
+    base = sensitivity(l75)
+    for ax in ("xA", "xB", "yA", "yB"):
+        assert math.isfinite(res.peak[ax]) and res.zone[ax] in "ABCD"
+        # the exact coils change the linear loop only by decoupled poles: same peak
+        if which == "exact":
+            assert res.peak[ax] == pytest.approx(base.peak[ax], rel=1e-4)
+
+
+def test_both_features_make_a_24_state_linear_model(l75):
+    both = l75.replace(model={"coils": "exact"}, control={"method": "pid"})
+    M = closed_loop_matrix(_params(both))
+    assert M.shape == (N_STATES_EXT, N_STATES_EXT)
+    assert np.max(np.linalg.eigvals(M).real) < 0
+    res = campbell(both, max_speed_rpm=24000.0, points=3)
+    assert res.eigenvalues.shape[1] == 12 and res.instability_speed_rpm is None
+
+
+def test_peak_current_counts_the_second_coil(exact):
+    """With unipolar coils and a tight amplifier the two coils of a pair no longer carry
+    mirror currents: the index is the largest of all eight coils' deviations."""
+    from ambrotor.models.layout import S_J1
+
+    cfg = exact.replace(amplifier={"voltage_limit": 3.0, "current_limit": 0.4,
+                                   "unipolar": True})
+    r = simulate(cfg, Scenario("impulse", "xc", -0.02), duration=0.1)
+    i = np.abs(r.states[:, S_I1:S_I1 + 4]).max()
+    j = np.abs(r.states[:, S_J1:S_J1 + 4]).max()
+    assert j > 1.02 * i  # the case where coil 2 leads
+    assert r.indices.peak_current == pytest.approx(max(i, j), rel=1e-12)
+    assert r.indices.peak_power == pytest.approx(cfg.bearing.resistance * max(i, j) ** 2,
+                                                 rel=1e-12)
+
+
+def test_state_rows_must_match_the_runs_layout(exact):
+    from ambrotor.integrate import rk4_block
+    from ambrotor import metrics
+
+    p, y0, spec = pack_run(exact, Scenario("step", "xc", 1e-5))
+    assert y0.shape == (N_STATES_EXT,)
+    with pytest.raises(ValueError, match="need 24"):
+        rk4_block(y0[:N_STATES].reshape(-1, 1).copy(), p.reshape(-1, 1), spec.reshape(-1, 1),
+                  10, 1e-4, 1, False, np.zeros(5), np.empty((metrics.N_ACC, 1)),
+                  np.empty((0, N_STATES)), np.empty((0, 4)))

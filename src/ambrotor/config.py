@@ -327,7 +327,8 @@ class ModelConfig(_Section):
         ``simplified``: the electromagnet pair of eq. 12 (coil 2 carries I0 - i, one
         circuit per axis: the paper's 16 states). ``exact``: eq. 11, both coils of every
         pair with their own circuit (the differential drive gives coil 2 the bias voltage
-        minus the control voltage): eight circuits, 20 states.
+        minus the control voltage): eight circuits, 4 current states more (20 with the
+        paper's controller, 24 with the PID's filters).
     """
 
     variant: Literal["consistent", "paper_torque_sign"] = "consistent"

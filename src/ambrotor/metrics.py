@@ -10,7 +10,9 @@ Definitions (q is the disturbed coordinate, r its set-point, T the run's duratio
 * settling time: first sample time after which |q - r| stays within 2 % of |r| (step), or
   within 2 % of the peak |q| (other scenarios); NaN if it never settles or for unbalance;
 * peak displacement: max |q| (m or rad);
-* peak current: max |i| over the four control currents (A);
+* peak current: max |i| over the four control currents (A); with the exact coil model
+  (extension rows) also over the four coil-2 current deviations |j|, the largest of the
+  eight coils;
 * peak power: max R*i^2 over time and the four axes (W, dissipated by one control current);
 * orbit amplitude: half the peak-to-peak of x_c over the last 40 % of the run (m);
 * stable: no touchdown, finite, and the largest bearing-axis deviation from its set-point
@@ -30,8 +32,8 @@ from ._jit import JIT, JIT_INLINE, is_nan, not_finite
 
 
 from .models.layout import (
-    P_A, P_B, P_CLEARANCE, P_R, P_REF_PH, P_REF_TH, P_REF_XC, P_REF_YC, S_I1, S_PH, S_TH,
-    S_XC, S_YC,
+    N_STATES, P_A, P_B, P_CLEARANCE, P_COIL_EXACT, P_R, P_REF_PH, P_REF_TH, P_REF_XC,
+    P_REF_YC, S_I1, S_J1, S_PH, S_TH, S_XC, S_YC,
 )
 
 # --- per-run disturbance description (rows of `spec`) -----------------------------------
@@ -141,6 +143,10 @@ def update_flat(t, t_next, y, p, spec, acc, n):
         if aq > acc[A_PEAK_DISP * n + k]:
             acc[A_PEAK_DISP * n + k] = aq
         imax = max(abs(i1), abs(i2), abs(i3), abs(i4))
+        if y.shape[0] > N_STATES * n and p[P_COIL_EXACT * n + k] != 0.0:
+            # exact coil model: coil 2 has a current of its own (flat y with extension rows)
+            for c in range(4):
+                imax = max(imax, abs(y[(S_J1 + c) * n + k]))
         if imax > acc[A_PEAK_CURRENT * n + k]:
             acc[A_PEAK_CURRENT * n + k] = imax
             acc[A_PEAK_POWER * n + k] = p[P_R * n + k] * imax * imax

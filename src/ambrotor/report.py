@@ -315,8 +315,8 @@ def _hardware_sections(config, runs, figures) -> dict:
                       "differentiator of the displacement (no rate sensor), "
                       f"{designs['pid'].control.derivative_filter_hz or PID_FILTER_HZ:g} Hz "
                       "filter. Poles: largest real part of the linearised closed loop at "
-                      "rest / at speed (16 states; 20 with the PID's four filter states), "
-                      "1/s.</p>" + _table(rows, ["design", "largest real pole", "case", "stable",
+                      "rest / at speed (16 states, plus 4 filter states for the PID and 4 "
+                      "coil-2 currents with the exact coil model), 1/s.</p>" + _table(rows, ["design", "largest real pole", "case", "stable",
                                              "overshoot", "settling time", "peak current"]))
 
     # --- coil models: exact (eq. 11) vs simplified (eq. 12) on the rotor ---------------
@@ -341,11 +341,12 @@ def _hardware_sections(config, runs, figures) -> dict:
                      "yes" if s_ind.stable else "no", "yes" if e_ind.stable else "no"])
     figures["coil_models"] = plots.plot_compare(
         [coil_runs["simplified"]["fig9_step"], coil_runs["exact"]["fig9_step"]],
-        ["simplified coils (eq. 12, 16 states)", "exact coils (eq. 11, 20 states)"],
+        ["simplified coils (eq. 12)", "exact coils (eq. 11, 4 more current states)"],
         "xc", "0.1 mm servo step: exact vs simplified electromagnet model")
     html_parts.append(
         "<h2>Electromagnet model: exact (eq. 11) vs simplified (eq. 12) on the rotor</h2>"
-        "<p>The exact model gives each of the eight coils its own circuit (20 states); the "
+        "<p>The exact model gives each of the eight coils its own circuit (4 current states "
+        "more); the "
         "simplified one of the paper sets coil 2's current to I0 - i. Linearised about the "
         "centre they differ only by four common-mode current poles (each coil pair's "
         "(i + j)/2, decoupled from the motion); largest real pole, simplified / exact, at "

@@ -322,13 +322,13 @@ def sensitivity(config, *, speed_rpm: float | None = None,
     -------
     SensitivityResult
     """
-    from .linear import rotor_jacobians
+    from .linear import closed_loop_matrix, rotor_jacobians
 
     p = _params(config, speed_rpm)
     f = _grid(frequencies_hz)
     jac = rotor_jacobians(p)
-    A, B, K = jac
-    stable = bool(np.max(np.linalg.eigvals(A + B @ K).real) < 0.0)
+    # over the active states (constant extension rows would add zero eigenvalues)
+    stable = bool(np.max(np.linalg.eigvals(closed_loop_matrix(p)).real) < 0.0)
     response, peak, fpk, zone = {}, {}, {}, {}
     for j, ax in enumerate(AXES):
         sys = axis_sensitivity_system(p, j, jacobians=jac)
