@@ -30,7 +30,8 @@ How the code is compiled (it decides both the speed and the compile time):
   take the layout as an argument ``ext`` that is always a constant where they are called
   (the entries called from Python come in pairs, ``*_base``/``*_ext``), so numba compiles
   each for the literal value it meets: a program that never uses the extension never
-  compiles it, and the 16-row code has no trace of it.
+  compiles the 24-row kernels, and in the 16-row ones the extension's branches fold away
+  (what they call are three small functions of models/rotor.py, compiled but never run).
 """
 
 from __future__ import annotations
@@ -352,7 +353,9 @@ def rk4_block(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec
 # The kernels called from Python come in pairs, one per state layout, each passing its
 # layout (``ext``) on as a constant: numba then compiles each function below them for
 # that literal value, so a program compiles only the layout it uses, with the other's
-# branches folded away. (A Python bool passed in would be a run-time value.)
+# branches folded away. (A Python bool passed in would be a run-time value, and
+# ``numba.literally`` at an entry re-runs numba's typing at every call: measured, seconds
+# per call of the linearisation.)
 @njit(**JIT)
 def _rk4_columns_base(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u):
     _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u, False)

@@ -14,7 +14,7 @@ import numpy as np
 
 from .magnet import MagnetConstants
 from .models.layout import (
-    N_KMAT, N_STATES, N_STATES_EXT, P_A, P_B, P_GAP, P_I0, P_JA, P_JR, P_K0, P_KMAT, P_MASS, P_OMEGA, P_R,
+    N_KMAT, N_STATES, P_A, P_B, P_GAP, P_I0, P_JA, P_JR, P_K0, P_KMAT, P_MASS, P_OMEGA, P_R,
     P_SENSOR_A, P_SENSOR_B, P_TORQUE_SIGN, S_I1, S_PH, S_TH, S_VPH, S_VTH, S_VXC, S_VYC, S_WPH, S_WTH,
     S_WXC, S_WYC, S_XC, S_YC, active_states, extend_states, n_states,
 )
