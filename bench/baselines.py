@@ -248,8 +248,24 @@ def solve_scipy_zoh(p, y0, n_samples, dt, rtol, atol, first_step_interval=False)
 # --------------------------------------------------------------------------------------
 # Vectorised NumPy over a batch
 # --------------------------------------------------------------------------------------
-def rhs_numpy(t, Y, P):
-    """Closed-loop derivative of N runs at once.
+def control_numpy(Y, P):
+    """The per-axis state feedback of N runs: voltages (u0, u1, u2, u3), each length N."""
+    wxc, xc, vxc, wyc, yc, vyc, wth, th, vth, wph, ph, vph, i1, i2, i3, i4 = Y
+    a = P[P_A]
+    b = P[P_B]
+    K1 = P[P_K1]
+    K2 = P[P_K2]
+    K3 = P[P_K3]
+    K4 = P[P_K4]
+    return (K1 * (wxc + a * wth) + K2 * (xc + a * th) + K3 * (vxc + a * vth) + K4 * i1,
+            K1 * (wxc - b * wth) + K2 * (xc - b * th) + K3 * (vxc - b * vth) + K4 * i2,
+            K1 * (wyc + a * wph) + K2 * (yc + a * ph) + K3 * (vyc + a * vph) + K4 * i3,
+            K1 * (wyc - b * wph) + K2 * (yc - b * ph) + K3 * (vyc - b * vph) + K4 * i4)
+
+
+def rhs_numpy(t, Y, P, U=None):
+    """Closed-loop derivative of N runs at once (``U``: voltages held by a sampled
+    controller, as :func:`control_numpy` returns them; None: continuous control).
 
     ``Y`` has shape (16, N) and ``P`` shape (N_PARAMS, N): one row per state/parameter, so
     every row slice is a contiguous length-N vector (this is the fast layout for NumPy; see
@@ -264,14 +280,7 @@ def rhs_numpy(t, Y, P):
     I0 = P[P_I0]
     R = P[P_R]
     w = P[P_OMEGA]
-    K1 = P[P_K1]
-    K2 = P[P_K2]
-    K3 = P[P_K3]
-    K4 = P[P_K4]
-    u0 = K1 * (wxc + a * wth) + K2 * (xc + a * th) + K3 * (vxc + a * vth) + K4 * i1
-    u1 = K1 * (wxc - b * wth) + K2 * (xc - b * th) + K3 * (vxc - b * vth) + K4 * i2
-    u2 = K1 * (wyc + a * wph) + K2 * (yc + a * ph) + K3 * (vyc + a * vph) + K4 * i3
-    u3 = K1 * (wyc - b * wph) + K2 * (yc - b * ph) + K3 * (vyc - b * vph) + K4 * i4
+    u0, u1, u2, u3 = control_numpy(Y, P) if U is None else U
 
     def axis(x, v, i, u):
         g1 = h + x
@@ -311,8 +320,9 @@ def rhs_numpy(t, Y, P):
     return dY
 
 
-def rk4_numpy(y0, p, n_steps, dt):
-    """Classical RK4 of N runs with NumPy, continuous control, from t = 0.
+def rk4_numpy(y0, p, n_steps, dt, sampled=False):
+    """Classical RK4 of N runs with NumPy from t = 0: continuous control, or (``sampled``)
+    the voltage computed at the start of each step and held over it (zero-order hold).
 
     Parameters
     ----------
@@ -336,10 +346,11 @@ def rk4_numpy(y0, p, n_steps, dt):
     sixth = dt / 6.0
     for n in range(n_steps):
         t = n * dt
-        k1 = rhs_numpy(t, Y, P)
-        k2 = rhs_numpy(t + half, Y + half * k1, P)
-        k3 = rhs_numpy(t + half, Y + half * k2, P)
-        k4 = rhs_numpy(t + dt, Y + dt * k3, P)
+        U = control_numpy(Y, P) if sampled else None
+        k1 = rhs_numpy(t, Y, P, U)
+        k2 = rhs_numpy(t + half, Y + half * k1, P, U)
+        k3 = rhs_numpy(t + half, Y + half * k2, P, U)
+        k4 = rhs_numpy(t + dt, Y + dt * k3, P, U)
         Y = Y + sixth * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
     return Y.T.copy()
 
@@ -355,19 +366,34 @@ def jax_available() -> bool:
     return True
 
 
-def make_jax_rk4(n_steps, dt):
+def make_jax_rk4(n_steps, dt, sampled=False):
     """Return ``f(y0, p) -> y_final`` for a batch, float64 on the CPU, jitted.
 
     ``y0`` has shape (N, 16) and ``p`` shape (N, N_PARAMS); the per-run RK4 (state (16,))
     is ``jax.lax.fori_loop`` over ``n_steps`` steps, mapped over runs with ``jax.vmap``.
-    The first call compiles (call it once before timing).
+    The first call compiles (call it once before timing). ``sampled``: the voltage is
+    computed at the start of each step and held over it (zero-order hold).
     """
     import jax
 
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
 
-    def rhs(t, y, p):
+    def control(y, p):
+        (wxc, xc, vxc, wyc, yc, vyc, wth, th, vth, wph, ph, vph, i1, i2, i3, i4) = (
+            y[j] for j in range(N_STATES))
+        a = p[P_A]
+        b = p[P_B]
+        K1 = p[P_K1]
+        K2 = p[P_K2]
+        K3 = p[P_K3]
+        K4 = p[P_K4]
+        return (K1 * (wxc + a * wth) + K2 * (xc + a * th) + K3 * (vxc + a * vth) + K4 * i1,
+                K1 * (wxc - b * wth) + K2 * (xc - b * th) + K3 * (vxc - b * vth) + K4 * i2,
+                K1 * (wyc + a * wph) + K2 * (yc + a * ph) + K3 * (vyc + a * vph) + K4 * i3,
+                K1 * (wyc - b * wph) + K2 * (yc - b * ph) + K3 * (vyc - b * vph) + K4 * i4)
+
+    def rhs(t, y, p, u=None):
         (wxc, xc, vxc, wyc, yc, vyc, wth, th, vth, wph, ph, vph, i1, i2, i3, i4) = (
             y[j] for j in range(N_STATES))
         m = p[P_MASS]
@@ -378,14 +404,7 @@ def make_jax_rk4(n_steps, dt):
         I0 = p[P_I0]
         R = p[P_R]
         w = p[P_OMEGA]
-        K1 = p[P_K1]
-        K2 = p[P_K2]
-        K3 = p[P_K3]
-        K4 = p[P_K4]
-        u0 = K1 * (wxc + a * wth) + K2 * (xc + a * th) + K3 * (vxc + a * vth) + K4 * i1
-        u1 = K1 * (wxc - b * wth) + K2 * (xc - b * th) + K3 * (vxc - b * vth) + K4 * i2
-        u2 = K1 * (wyc + a * wph) + K2 * (yc + a * ph) + K3 * (vyc + a * vph) + K4 * i3
-        u3 = K1 * (wyc - b * wph) + K2 * (yc - b * ph) + K3 * (vyc - b * vph) + K4 * i4
+        u0, u1, u2, u3 = control(y, p) if u is None else u
 
         def axis(x, v, i, u):
             g1 = h + x
@@ -430,10 +449,11 @@ def make_jax_rk4(n_steps, dt):
     def run(y0, p):
         def body(n, y):
             t = n * dt
-            k1 = rhs(t, y, p)
-            k2 = rhs(t + half, y + half * k1, p)
-            k3 = rhs(t + half, y + half * k2, p)
-            k4 = rhs(t + dt, y + dt * k3, p)
+            u = control(y, p) if sampled else None
+            k1 = rhs(t, y, p, u)
+            k2 = rhs(t + half, y + half * k1, p, u)
+            k3 = rhs(t + half, y + half * k2, p, u)
+            k4 = rhs(t + dt, y + dt * k3, p, u)
             return y + sixth * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
         return jax.lax.fori_loop(0, n_steps, body, y0)

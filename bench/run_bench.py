@@ -526,12 +526,12 @@ def rk4_block_call(y, P, S, n_steps, sampled=False):
     return y
 
 
-def ours_final_states(P, Y, S, cols, n_steps):
+def ours_final_states(P, Y, S, cols, n_steps, sampled=False):
     """Final states of the columns ``cols`` through the compiled ``rk4_block`` (the same
     _rk4_core that run_batch uses; ``simulate_arrays`` returns indices only)."""
     y = np.ascontiguousarray(Y[:, cols])
     rk4_block_call(y, np.ascontiguousarray(P[:, cols]), np.ascontiguousarray(S[:, cols]),
-                   n_steps)
+                   n_steps, sampled)
     return y.T.copy()
 
 
@@ -603,7 +603,44 @@ def bench_batch(cfg, quick, log):
                    jax_max_rel_diff=None)
         log("    jax: not importable, skipped (pip install jax)")
     res["checked_runs"] = int(len(cols))
+    res["sampled"] = bench_batch_sampled(cfg, cases, packed, cols, n_steps, np_steps, log)
     res["load_end"] = load1()
+    return res
+
+
+def bench_batch_sampled(cfg, cases, packed, cols, n_steps, np_steps, log):
+    """The same batch with the sampled controller at the 10 kHz control rate (the voltage
+    computed once per step and held, as in the single-run headline), against NumPy and
+    JAX RK4 that hold the voltage the same way. Reported beside the continuous-control
+    headline, not instead of it."""
+    N = packed.n
+    solver = Solver(method="rk4", dt=DT, sampled=True)
+    P, Y, S = packed.p, packed.y0, packed.spec
+    simulate_batch(cfg, batch_cases(64), solver=solver)  # warm-up
+    t_b, times_b, _ = median_time(lambda: simulate_batch(cfg, cases, solver=solver), 3)
+    y_ours = ours_final_states(P, Y, S, cols, n_steps, sampled=True)
+    Pn, Yn = P.T.copy(), Y.T.copy()
+    t_np, times_np, _ = median_time(
+        lambda: baselines.rk4_numpy(Yn, Pn, np_steps, DT, sampled=True), 3)
+    t_np_full = t_np * n_steps / np_steps
+    d_np, _ = rel_diff_runs(baselines.rk4_numpy(Yn[cols], Pn[cols], n_steps, DT, sampled=True),
+                            y_ours)
+    res = {"ours_s": t_b, "ours_times_s": times_b, "ours_runs_per_s": N / t_b,
+           "numpy_s": t_np_full, "numpy_times_s": times_np, "numpy_speedup": t_np_full / t_b,
+           "numpy_max_rel_diff": d_np, "jax_s": None, "jax_speedup": None,
+           "jax_max_rel_diff": None}
+    log(f"    sampled control: ours {t_b:.3f} s ({N / t_b:.0f} runs/s), numpy "
+        f"{t_np_full:.2f} s ({t_np_full / t_b:.1f}x), max rel diff {d_np:.2e}  "
+        f"[load {load1()}]")
+    if baselines.jax_available():
+        f = baselines.make_jax_rk4(n_steps, DT, sampled=True)
+        f(Yn, Pn)  # compile for this shape
+        t_jax, times_jax, y_jax = median_time(lambda: f(Yn, Pn), 3)
+        d_jax, _ = rel_diff_runs(y_jax[cols], y_ours)
+        res.update(jax_s=t_jax, jax_times_s=times_jax, jax_speedup=t_jax / t_b,
+                   jax_max_rel_diff=d_jax)
+        log(f"    sampled control: jax {t_jax:.3f} s ({t_jax / t_b:.1f}x), max rel diff "
+            f"{d_jax:.2e}  [load {load1()}]")
     return res
 
 
@@ -951,8 +988,20 @@ def main(argv=None):
          f"{batch['jax_runs_per_s']:.0f}" if batch.get("jax_runs_per_s") else "n/a",
          fmt(batch.get("jax_speedup"), "", 3), f"{batch['load_end']}"),
     ]
+    bs = batch["sampled"]
+    rows += [
+        ("SAMPLED control (10 kHz, zero-order hold):", "", "", "", ""),
+        (f"ours simulate_batch N={batch['N']} (incl. packing)", f"{bs['ours_s']:.3f} s",
+         f"{bs['ours_runs_per_s']:.0f}", "1", ""),
+        ("numpy RK4, voltage held", f"{bs['numpy_s']:.2f} s",
+         f"{batch['N'] / bs['numpy_s']:.0f}", f"{bs['numpy_speedup']:.1f}", ""),
+        ("jax vmap+jit RK4, voltage held", fmt(bs.get("jax_s"), " s"),
+         f"{batch['N'] / bs['jax_s']:.0f}" if bs.get("jax_s") else "n/a",
+         fmt(bs.get("jax_speedup"), "", 3), ""),
+    ]
     log("")
-    log("(c) batch: N runs of 0.3 s (3000 RK4 steps), continuous control")
+    log("(c) batch: N runs of 0.3 s (3000 RK4 steps), continuous control (the headline), "
+        "then the same with the sampled controller")
     print_table(log, ("method", "time", "runs/s", "t / t_ours", "load"), rows,
                 (46, 11, 10, 12, 8))
     log("  t / t_ours: time over our simulate_batch time (the speedup of ours for the "
@@ -1003,6 +1052,9 @@ def main(argv=None):
         "batch_runs_per_s": batch["ours_runs_per_s"],
         "batch_speedup_vs_numpy": batch["numpy_speedup"],
         "batch_speedup_vs_jax": batch.get("jax_speedup"),
+        "batch_sampled_runs_per_s": batch["sampled"]["ours_runs_per_s"],
+        "batch_sampled_speedup_vs_numpy": batch["sampled"]["numpy_speedup"],
+        "batch_sampled_speedup_vs_jax": batch["sampled"]["jax_speedup"],
         "startup_s": startup.get("startup_s"),
         "compile_s": (compile_["simulate"]["cold"].get("first_call_s")
                       if compile_ is not None else None),
