@@ -17,8 +17,10 @@ How the code is compiled (it decides both the speed and the compile time):
 
 * the physics is compiled into two functions of their own, :func:`_rk4_step` (one RK4
   step, the right-hand side inlined once in the loop over the stages) and :func:`_stage`
-  (one evaluation, for DOPRI5), each shared by every block width; the metrics update and
-  the sampled controller are functions of their own too. Inlining them into every kernel
+  (one evaluation, for DOPRI5), each shared by the kernels of one block width (numba
+  compiles :func:`_rk4_step` for n = 1 and for n = BLOCK: the single run needs its
+  straight-line copy); the metrics update and the sampled controller are functions of
+  their own too. Inlining them into every kernel
   multiplied the compile time (minutes) without making a run faster;
 * the kernels run without the numba runtime (``_jit.JIT_KERNEL``): no reference counting
   of the arrays passed around, so their callers allocate the work arrays, each a separate
@@ -95,12 +97,14 @@ PHASE_RESYNC = 128
 def _rk4_step(y, p, meas, u, sampled, h, ph, rot, phs, kst, incr, ytmp, frozen, n, ext):
     """One RK4 step of length ``h`` of a block of ``n`` runs, in place: the physics
     (:func:`_stage`, inlined once in the loop over the four stages) compiled as a function
-    of its own, called once per step. ``ext`` (a constant where the kernels call it, so
-    that each state layout gets its own compiled copy): the states have the extension rows
-    (N_STATES_EXT per run) or not (N_STATES). ``ph`` (12n) holds the phases at the start,
-    middle and end of the step; the start's are given, the others follow by the rotation
-    ``rot`` and the end's become the next start's. Runs whose ``frozen`` flag is 0 keep
-    their state."""
+    of its own, called once per step. The kernels pass ``n`` as a constant (1 or BLOCK), so
+    numba compiles one copy per block width: with a run-time n the single run took about
+    1.5-2x as long (measured), the n = 1 copy being straight-line code. ``ext`` (a constant
+    too, so that each state layout gets its own compiled copy): the states have the
+    extension rows (N_STATES_EXT per run) or not (N_STATES). ``ph`` (12n) holds the phases
+    at the start, middle and end of the step; the start's are given, the others follow by
+    the rotation ``rot`` and the end's become the next start's. Runs whose ``frozen`` flag
+    is 0 keep their state."""
     ns = N_STATES_EXT if ext else N_STATES
     size = ns * n
     ph1 = ph[:4 * n]
