@@ -49,7 +49,7 @@ from ._jit import JIT, JIT_INLINE, JIT_KERNEL, not_finite
 from . import metrics
 from .models.layout import (
     N_STATES, N_STATES_EXT, P_A, P_B, P_CLEARANCE, P_SENSOR_A, P_SENSOR_B, P_U_MAX, S_PH,
-    S_TH, S_XC, S_YC, n_states,
+    S_TH, S_XC, S_YC, has_extension_rows,
 )
 from .models.rotor import (
     control_voltages_flat, control_voltages_flat_call, plant_rhs_flat, unbalance_phase_flat,
@@ -310,17 +310,6 @@ def _rk4_core(y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y, 
             break
 
 
-def _has_ext_rows(y, p) -> bool:
-    """Whether state array ``y`` (rows, M) has the extension rows; a row count other than
-    the runs' parameters ``p`` need (layout.n_states) is refused (a kernel would read past
-    the rows, or silently run without the exact coils or the filter)."""
-    need = n_states(p)
-    if y.shape[0] != need:
-        raise ValueError(f"states: {y.shape[0]} rows; these runs' parameters need {need} "
-                         "(layout.n_states, layout.extend_states)")
-    return need == N_STATES_EXT
-
-
 def rk4_block(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u):
     """Integrate a block of runs with fixed-step RK4 from t = 0.
 
@@ -350,7 +339,7 @@ def rk4_block(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec
     rec_y, rec_u : ndarray, shape (n_rec, ns) and (n_rec, 4)
         Recorded states and voltages of the first run at every sample (n_rec may be 0).
     """
-    entry = _rk4_columns_ext if _has_ext_rows(y, p) else _rk4_columns_base
+    entry = _rk4_columns_ext if has_extension_rows(y, p) else _rk4_columns_base
     entry(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u)
 
 
@@ -603,7 +592,7 @@ def dopri5_run(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u
     relative and in state units) and ``stats`` (output: accepted steps, rejected steps,
     right-hand-side evaluations).
     """
-    entry = _dopri5_2d_ext if _has_ext_rows(y, p) else _dopri5_2d_base
+    entry = _dopri5_2d_ext if has_extension_rows(y, p) else _dopri5_2d_base
     entry(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats)
 
 
@@ -711,7 +700,7 @@ def run_batch(y0, p, spec, n_samples, dt, substeps, sampled, ctl, method, rtol, 
     The two methods are separate compiled kernels, so a program that uses one never
     compiles the other.
     """
-    ext = _has_ext_rows(y0, p)
+    ext = has_extension_rows(y0, p)
     if method == 0:
         entry = _run_batch_rk4_ext if ext else _run_batch_rk4
         entry(y0, p, spec, n_samples, dt, substeps, sampled, ctl, out)

@@ -121,6 +121,18 @@ def n_states(p) -> int:
     return N_STATES_EXT if extended else N_STATES
 
 
+def has_extension_rows(y, p) -> bool:
+    """Whether the state array ``y`` (rows, ...) of runs with parameters ``p`` has the
+    extension rows. A row count other than :func:`n_states` of ``p`` raises ValueError: a
+    compiled kernel would read past the rows, or silently run without the exact coils or
+    the filter."""
+    need = n_states(p)
+    if y.shape[0] != need:
+        raise ValueError(f"states: {y.shape[0]} rows; these runs' parameters need {need} "
+                         "(layout.n_states, layout.extend_states)")
+    return need == N_STATES_EXT
+
+
 def active_states(p):
     """Indices of the states one run (``p``: shape (N_PARAMS,)) uses: the 16 of eq. 24,
     then its coil-2 currents (exact coil model) and filter states (derivative filter), in

@@ -56,9 +56,9 @@ from .layout import (
     P_I_MAX, P_INJ_AMP, P_INJ_AXIS, P_INJ_INV_OMEGA, P_INJ_OMEGA, P_INV_JR, P_INV_K0,
     P_INV_MASS, P_JA, P_K0, P_KMAT, P_OMEGA,
     P_R, P_REF_PH, P_REF_TH, P_REF_XC, P_REF_YC, P_SENSOR_A, P_SENSOR_B, P_U_MAX,
-    P_TORQUE_SIGN, P_COIL_EXACT, P_DERIV_RATE, N_STATES_EXT, S_I1, S_I2, S_I3,
+    P_TORQUE_SIGN, P_COIL_EXACT, P_DERIV_RATE, S_I1, S_I2, S_I3,
     S_I4, S_J1, S_J2, S_J3, S_J4, S_Z1, S_Z2, S_Z3, S_Z4, S_PH, S_TH, S_VPH, S_VTH, S_VXC, S_VYC, S_WPH,
-    S_WTH, S_WXC, S_WYC, S_XC, S_YC, n_states,
+    S_WTH, S_WXC, S_WYC, S_XC, S_YC, has_extension_rows,
 )
 
 __all__ = [
@@ -396,16 +396,6 @@ def _plant_2d_ext(phase, y, u, p, dy):
     _plant_2d(phase, y, u, p, dy, True)
 
 
-def _rows(y, p) -> bool:
-    """Whether the state array ``y`` (rows, M) has the extension rows; a row count other
-    than the parameters ``p`` need (layout.n_states) is refused."""
-    need = n_states(p)
-    if y.shape[0] != need:
-        raise ValueError(f"states: {y.shape[0]} rows; these runs' parameters need {need} "
-                         "(layout.n_states, layout.extend_states)")
-    return need == N_STATES_EXT
-
-
 def control_voltages(y, p, u, t=0.0):
     """State-feedback control voltages of the four axes (ideal sensors).
 
@@ -420,7 +410,7 @@ def control_voltages(y, p, u, t=0.0):
     t : float
         Time, s (phase of a sensor injection, if any).
     """
-    (_control_2d_ext if _rows(y, p) else _control_2d_base)(y, p, u, float(t))
+    (_control_2d_ext if has_extension_rows(y, p) else _control_2d_base)(y, p, u, float(t))
 
 
 def plant_rhs_phase(phase, y, u, p, dy):
@@ -440,7 +430,7 @@ def plant_rhs_phase(phase, y, u, p, dy):
     dy : ndarray, shape (ns, M)
         Output: derivatives.
     """
-    (_plant_2d_ext if _rows(y, p) else _plant_2d_base)(phase, y, u, p, dy)
+    (_plant_2d_ext if has_extension_rows(y, p) else _plant_2d_base)(phase, y, u, p, dy)
 
 
 @njit(**JIT)
