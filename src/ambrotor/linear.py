@@ -176,7 +176,8 @@ def rotor_jacobians(p: np.ndarray, y_eq: np.ndarray | None = None, u_eq: np.ndar
     return A, B, K
 
 
-def closed_loop_matrix(p: np.ndarray, y_eq: np.ndarray | None = None) -> np.ndarray:
+def closed_loop_matrix(p: np.ndarray, y_eq: np.ndarray | None = None,
+                       jacobians=None) -> np.ndarray:
     """Closed-loop matrix A + B K of the rotor (numerical), over its active states.
 
     Parameters
@@ -184,6 +185,8 @@ def closed_loop_matrix(p: np.ndarray, y_eq: np.ndarray | None = None) -> np.ndar
     p : ndarray, shape (N_PARAMS,)
     y_eq : ndarray, shape (ns,), optional
         Operating point (default: centred, zero currents); the voltages there follow.
+    jacobians : tuple, optional
+        (A, B, K) of :func:`rotor_jacobians` at that point, if already computed.
 
     Returns
     -------
@@ -192,13 +195,15 @@ def closed_loop_matrix(p: np.ndarray, y_eq: np.ndarray | None = None) -> np.ndar
         then the coil-2 currents of the exact coil model and the derivative-filter states,
         where the run has them (m = 16, 20 or 24).
     """
-    u_eq = None
-    if y_eq is not None:
-        u_eq = np.empty((4, 1))
-        control_voltages(np.array(y_eq, dtype=float).reshape(-1, 1),
-                         np.array(p, dtype=float).reshape(-1, 1), u_eq)
-        u_eq = u_eq[:, 0]
-    A, B, K = rotor_jacobians(p, y_eq, u_eq)
+    if jacobians is None:
+        u_eq = None
+        if y_eq is not None:
+            u_eq = np.empty((4, 1))
+            control_voltages(np.array(y_eq, dtype=float).reshape(-1, 1),
+                             np.array(p, dtype=float).reshape(-1, 1), u_eq)
+            u_eq = u_eq[:, 0]
+        jacobians = rotor_jacobians(p, y_eq, u_eq)
+    A, B, K = jacobians
     rows = active_states(p)
     return (A + B @ K)[np.ix_(rows, rows)]
 

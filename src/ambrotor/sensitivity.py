@@ -161,11 +161,12 @@ def axis_sensitivity_system(p, axis, jacobians=None):
     control.StateSpace
         See :func:`sensitivity_system`.
     """
-    from .linear import rotor_jacobians
+    from .linear import closed_loop_matrix, rotor_jacobians
     from .models.layout import P_DERIV_RATE, S_Z1, active_states
 
     j = _axis_index(axis)
-    A, B, K = rotor_jacobians(p) if jacobians is None else jacobians
+    jacobians = rotor_jacobians(p) if jacobians is None else jacobians
+    A, B, _ = jacobians
     kmat = np.asarray(p[P_KMAT:P_KMAT + N_KMAT], dtype=float).reshape(4, N_STATES)
     rows = active_states(p)  # the states the run uses (extension rows are constant)
     c = np.zeros(A.shape[0])
@@ -179,7 +180,7 @@ def axis_sensitivity_system(p, axis, jacobians=None):
         direct = np.zeros(A.shape[0])
         direct[S_Z1 + j] = rate
         direct = direct[rows]
-    return sensitivity_system((A + B @ K)[np.ix_(rows, rows)], B[rows], c[rows],
+    return sensitivity_system(closed_loop_matrix(p, jacobians=jacobians), B[rows], c[rows],
                               g_int, g_x, g_rate, direct)
 
 
@@ -328,7 +329,7 @@ def sensitivity(config, *, speed_rpm: float | None = None,
     f = _grid(frequencies_hz)
     jac = rotor_jacobians(p)
     # over the active states (constant extension rows would add zero eigenvalues)
-    stable = bool(np.max(np.linalg.eigvals(closed_loop_matrix(p)).real) < 0.0)
+    stable = bool(np.max(np.linalg.eigvals(closed_loop_matrix(p, jacobians=jac)).real) < 0.0)
     response, peak, fpk, zone = {}, {}, {}, {}
     for j, ax in enumerate(AXES):
         sys = axis_sensitivity_system(p, j, jacobians=jac)
