@@ -133,9 +133,11 @@ def solve_scipy(p, y0, t_end, rtol, atol, t_eval=None, max_step=np.inf):
 # --------------------------------------------------------------------------------------
 # One run, sampled controller (zero-order hold): solve_ivp restarted at every sample
 # --------------------------------------------------------------------------------------
-def control_single(y, p):
-    """``control_voltages`` of one run: the four voltages (tuple of floats) from state y."""
-    (wxc, xc, vxc, wyc, yc, vyc, wth, th, vth, wph, ph, vph, i1, i2, i3, i4) = y.tolist()
+def state_feedback(states, p):
+    """The paper's per-axis state feedback from the 16 states (any sequence: floats of one
+    run, NumPy rows of N runs, JAX values) and the parameters ``p``: the four voltages.
+    Shared by the scipy, NumPy and JAX baselines (plain arithmetic works on all three)."""
+    (wxc, xc, vxc, wyc, yc, vyc, wth, th, vth, wph, ph, vph, i1, i2, i3, i4) = states
     a = p[P_A]
     b = p[P_B]
     K1 = p[P_K1]
@@ -146,6 +148,11 @@ def control_single(y, p):
             K1 * (wxc - b * wth) + K2 * (xc - b * th) + K3 * (vxc - b * vth) + K4 * i2,
             K1 * (wyc + a * wph) + K2 * (yc + a * ph) + K3 * (vyc + a * vph) + K4 * i3,
             K1 * (wyc - b * wph) + K2 * (yc - b * ph) + K3 * (vyc - b * vph) + K4 * i4)
+
+
+def control_single(y, p):
+    """``control_voltages`` of one run: the four voltages (tuple of floats) from state y."""
+    return state_feedback(y.tolist(), p)
 
 
 def plant_rhs_held(t, y, p, u):
@@ -248,24 +255,9 @@ def solve_scipy_zoh(p, y0, n_samples, dt, rtol, atol, first_step_interval=False)
 # --------------------------------------------------------------------------------------
 # Vectorised NumPy over a batch
 # --------------------------------------------------------------------------------------
-def control_numpy(Y, P):
-    """The per-axis state feedback of N runs: voltages (u0, u1, u2, u3), each length N."""
-    wxc, xc, vxc, wyc, yc, vyc, wth, th, vth, wph, ph, vph, i1, i2, i3, i4 = Y
-    a = P[P_A]
-    b = P[P_B]
-    K1 = P[P_K1]
-    K2 = P[P_K2]
-    K3 = P[P_K3]
-    K4 = P[P_K4]
-    return (K1 * (wxc + a * wth) + K2 * (xc + a * th) + K3 * (vxc + a * vth) + K4 * i1,
-            K1 * (wxc - b * wth) + K2 * (xc - b * th) + K3 * (vxc - b * vth) + K4 * i2,
-            K1 * (wyc + a * wph) + K2 * (yc + a * ph) + K3 * (vyc + a * vph) + K4 * i3,
-            K1 * (wyc - b * wph) + K2 * (yc - b * ph) + K3 * (vyc - b * vph) + K4 * i4)
-
-
 def rhs_numpy(t, Y, P, U=None):
     """Closed-loop derivative of N runs at once (``U``: voltages held by a sampled
-    controller, as :func:`control_numpy` returns them; None: continuous control).
+    controller, as :func:`state_feedback` returns them; None: continuous control).
 
     ``Y`` has shape (16, N) and ``P`` shape (N_PARAMS, N): one row per state/parameter, so
     every row slice is a contiguous length-N vector (this is the fast layout for NumPy; see
@@ -280,7 +272,7 @@ def rhs_numpy(t, Y, P, U=None):
     I0 = P[P_I0]
     R = P[P_R]
     w = P[P_OMEGA]
-    u0, u1, u2, u3 = control_numpy(Y, P) if U is None else U
+    u0, u1, u2, u3 = state_feedback(Y, P) if U is None else U
 
     def axis(x, v, i, u):
         g1 = h + x
@@ -346,7 +338,7 @@ def rk4_numpy(y0, p, n_steps, dt, sampled=False):
     sixth = dt / 6.0
     for n in range(n_steps):
         t = n * dt
-        U = control_numpy(Y, P) if sampled else None
+        U = state_feedback(Y, P) if sampled else None
         k1 = rhs_numpy(t, Y, P, U)
         k2 = rhs_numpy(t + half, Y + half * k1, P, U)
         k3 = rhs_numpy(t + half, Y + half * k2, P, U)
@@ -380,18 +372,7 @@ def make_jax_rk4(n_steps, dt, sampled=False):
     import jax.numpy as jnp
 
     def control(y, p):
-        (wxc, xc, vxc, wyc, yc, vyc, wth, th, vth, wph, ph, vph, i1, i2, i3, i4) = (
-            y[j] for j in range(N_STATES))
-        a = p[P_A]
-        b = p[P_B]
-        K1 = p[P_K1]
-        K2 = p[P_K2]
-        K3 = p[P_K3]
-        K4 = p[P_K4]
-        return (K1 * (wxc + a * wth) + K2 * (xc + a * th) + K3 * (vxc + a * vth) + K4 * i1,
-                K1 * (wxc - b * wth) + K2 * (xc - b * th) + K3 * (vxc - b * vth) + K4 * i2,
-                K1 * (wyc + a * wph) + K2 * (yc + a * ph) + K3 * (vyc + a * vph) + K4 * i3,
-                K1 * (wyc - b * wph) + K2 * (yc - b * ph) + K3 * (vyc - b * vph) + K4 * i4)
+        return state_feedback([y[j] for j in range(N_STATES)], p)
 
     def rhs(t, y, p, u=None):
         (wxc, xc, vxc, wyc, yc, vyc, wth, th, vth, wph, ph, vph, i1, i2, i3, i4) = (
