@@ -305,6 +305,15 @@ def loosest(ladder, run, target, log, label):
 # --------------------------------------------------------------------------------------
 # 1a. single run, sampled control (zero-order hold at 10 kHz)
 # --------------------------------------------------------------------------------------
+def scipy_problem(cfg, scale, mask):
+    """Parameters and initial state of the single-run scenario for the scipy baselines, and
+    their absolute tolerance per state for a relative one: rtol times the state's scale
+    (the reference's max |x|), the smallest moving scale for states that do not move."""
+    p, y0, _ = pack_run(cfg, BUILTIN_SCENARIOS[SCENARIO], duration=SINGLE_DURATION)
+    floor = scale[mask].min()
+    return p, y0, lambda rtol: rtol * np.where(mask, scale, floor)
+
+
 def bench_single_sampled(cfg, quick, log):
     repeats = 5 if quick else 9
     sp_repeats = 3
@@ -339,10 +348,7 @@ def bench_single_sampled(cfg, quick, log):
         f"{t_ref * 1e3:.2f} ms ({ref.info['accepted_steps']} steps); RK4 x16 substeps vs "
         f"reference {err_ref_check:.1e}  [load {load1()}]")
 
-    scenario = BUILTIN_SCENARIOS[SCENARIO]
-    p, y0, _ = pack_run(cfg, scenario, duration=SINGLE_DURATION)
-    floor = scale[mask].min()
-    atol_of = lambda rtol: rtol * np.where(mask, scale, floor)  # noqa: E731
+    p, y0, atol_of = scipy_problem(cfg, scale, mask)
 
     def run_sp(rtol, tuned=False):
         states, nfev, ok = baselines.solve_scipy_zoh(p, y0, n, DT, rtol, atol_of(rtol),
@@ -422,10 +428,7 @@ def bench_single_continuous(cfg, quick, log):
         f"{t_dd * 1e3:.2f} ms (error {err_dd:.2e}, {res_dd.info['rhs_evaluations']} rhs); "
         f"DOPRI5 rtol {d_rtol:.0e} {t_dm * 1e3:.2f} ms (error {err_dm:.2e})  [load {load1()}]")
 
-    scenario = BUILTIN_SCENARIOS[SCENARIO]
-    p, y0, _ = pack_run(cfg, scenario, duration=SINGLE_DURATION)
-    floor = scale[mask].min()
-    atol_of = lambda rtol: rtol * np.where(mask, scale, floor)  # noqa: E731
+    p, y0, atol_of = scipy_problem(cfg, scale, mask)
 
     def run_sp(rtol):
         sol = baselines.solve_scipy(p, y0, SINGLE_DURATION, rtol, atol_of(rtol), t_eval=ref.t)
@@ -460,7 +463,7 @@ def bench_single_continuous(cfg, quick, log):
     best = max(speedups, key=speedups.get)
 
     # indices of the disturbed coordinate from the sampled trajectories
-    r = scenario.resolved_amplitude
+    r = BUILTIN_SCENARIOS[SCENARIO].resolved_amplitude
 
     def idx(states):
         xc = states[:, 1]
