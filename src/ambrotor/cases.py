@@ -182,6 +182,7 @@ def pack_cases(config, cases: dict, gains=None, design=None) -> PackedCases:
         Unknown key, non-numeric or out-of-range value, eccentricity or step beyond the gap.
     """
     from .control import design_controller
+    from .control.design import derivative_filter_rate
 
     for key in cases:
         if key not in CONFIG_KEYS and key not in DISTURBANCE_KEYS:
@@ -194,13 +195,9 @@ def pack_cases(config, cases: dict, gains=None, design=None) -> PackedCases:
     if gains is not None:
         gains = np.asarray(gains, dtype=float)
         matrix = axis_gain_matrix(gains)
-        filter_rate = 0.0
-        if config.control.method == "pid":
-            filter_rate = (design or design_controller(config)).derivative_filter_rate
     else:
         design = design or design_controller(config)
         matrix = design.matrix
-        filter_rate = design.derivative_filter_rate
         gains = (np.asarray(design.gains, dtype=float) if design.gains is not None
                  else np.full(4, np.nan))
     gain_columns = [k for k in ("control.K1", "control.K2", "control.K3", "control.K4")
@@ -339,7 +336,7 @@ def pack_cases(config, cases: dict, gains=None, design=None) -> PackedCases:
     p[P_GY] = col["rotor.gravity_y"]
     p[P_TORQUE_SIGN] = VARIANT_TORQUE_SIGN[config.model.variant]
     p[P_COIL_EXACT] = 1.0 if config.model.coils == "exact" else 0.0
-    p[P_DERIV_RATE] = filter_rate
+    p[P_DERIV_RATE] = derivative_filter_rate(config.control)
     p[P_CLEARANCE] = clearance
 
     coord = np.array([COORDINATES[a] for a in axis])

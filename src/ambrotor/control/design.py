@@ -187,10 +187,6 @@ def design_controller(config) -> ControllerDesign:
         matrix = _lqr_matrix(config, constants)
         return ControllerDesign(constants, mass, open_loop, None, np.array([], dtype=complex),
                                 source="lqr", plant=(A, B), matrix=matrix, method="lqr")
-    extra = {}
-    if c.method == "pid":
-        rate = 2.0 * math.pi * (c.derivative_filter_hz or PID_FILTER_HZ)
-        extra = dict(method="pid", derivative_filter_rate=rate)
     if c.gains is not None:
         gains = np.asarray(c.gains, dtype=float)
         requested = zeta = omega_n = None
@@ -199,15 +195,26 @@ def design_controller(config) -> ControllerDesign:
         gains, requested, zeta, omega_n = _ackermann(A, B, c)
         requested = np.sort_complex(requested)
         source = "ackermann"
-    poles = (filtered_closed_loop_poles(A, B, gains, extra["derivative_filter_rate"]) if extra
+    rate = derivative_filter_rate(c)
+    poles = (filtered_closed_loop_poles(A, B, gains, rate) if rate > 0.0
              else closed_loop_poles(A, B, gains))
     return ControllerDesign(constants, mass, open_loop, gains, poles,
                             requested_poles=requested, zeta=zeta, omega_n=omega_n,
-                            source=source, plant=(A, B), **extra)
+                            source=source, plant=(A, B), method=c.method,
+                            derivative_filter_rate=rate)
 
 
 PID_FILTER_HZ = 1000.0
 """Default cut-off of the PID's derivative filter, Hz."""
+
+
+def derivative_filter_rate(control) -> float:
+    """1/tau (1/s) of the derivative filter of a ``[control]`` section: method ``pid``
+    only (``derivative_filter_hz``, default :data:`PID_FILTER_HZ`); 0 otherwise (the
+    controller reads the ideal rate)."""
+    if control.method != "pid":
+        return 0.0
+    return 2.0 * math.pi * (control.derivative_filter_hz or PID_FILTER_HZ)
 
 
 def filtered_closed_loop_poles(A: np.ndarray, B: np.ndarray, gains, rate: float) -> np.ndarray:
