@@ -354,7 +354,7 @@ def pack_cases(config, cases: dict, gains=None, design=None) -> PackedCases:
 
     derive_params(p)
 
-    y0 = extend_states(np.zeros((N_STATES, n)), p)
+    y0 = np.zeros((N_STATES, n))
     loaded = (start == "equilibrium") & ((load != 0).any(axis=0)
                                          | (p[P_GX] != 0) | (p[P_GY] != 0))
     if loaded.any():
@@ -363,16 +363,14 @@ def pack_cases(config, cases: dict, gains=None, design=None) -> PackedCases:
         at_rest = p[:, loaded].copy()  # the equilibrium before any set-point step
         at_rest[list(_REF_ROWS)] = 0.0
         try:
-            y0[:, loaded] = static_equilibria(at_rest)
+            y0[:, loaded] = static_equilibria(at_rest)[:N_STATES]
         except ValueError as err:
             raise ScenarioError(f"{err}; use start = 'rest' to apply the load suddenly") from None
     initial = kind == "initial"
     y0[coord[initial], cols[initial]] += amplitude[initial]
     impulse = kind == "impulse"
     y0[coord[impulse] + 1, cols[impulse]] += amplitude[impulse]
-    if initial.any() and y0.shape[0] > N_STATES:
-        # the filters start at what their sensors read (rate estimate 0)
-        y0[N_STATES:, initial] = extend_states(y0[:N_STATES, initial], p[:, initial])[N_STATES:]
+    y0 = extend_states(y0, p)  # coil 2 at -i, each filter at what its sensor reads
     columns = {k: col[k] for k in CONFIG_KEYS}
     columns.update(scenario=names, kind=kind, axis=axis, amplitude=amplitude,
                    duration=duration, load_x=load[0], load_y=load[1], start=start)
