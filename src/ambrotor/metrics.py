@@ -37,7 +37,7 @@ from .models.layout import (
 )
 
 # --- per-run disturbance description (rows of `spec`) -----------------------------------
-SP_COORD = 0      # state index of the disturbed coordinate
+SP_COORD = 0      # state index of the disturbed coordinate: S_XC, S_YC, S_TH or S_PH
 SP_REF = 1        # its set-point (non-zero for a step run), m or rad
 SP_T_END = 2      # duration of the run, s
 SP_SETTLE = 3     # 1: settling time is defined for this run, 0: not (unbalance)
@@ -93,22 +93,32 @@ def update_flat(t, t_next, y, p, spec, acc, n):
     the time of the following sample (used for the settling time). A run whose bearing-axis
     displacement reaches its clearance, whose state is not finite, or whose duration is
     reached is marked inactive.
+
+    Written without branches (every accumulator is stored, its old value where nothing
+    changes): the loop over the runs then vectorises like the right-hand side. With
+    branches it was a scalar loop costing a tenth of a batch step.
     """
     for k in range(n):
-        if acc[A_ACTIVE * n + k] == 0.0:
-            continue
+        was_active = acc[A_ACTIVE * n + k] != 0.0
         a = p[P_A * n + k]
         b = p[P_B * n + k]
-        coord = int(spec[SP_COORD * n + k])
         r = spec[SP_REF * n + k]
         t_end = spec[SP_T_END * n + k]
-        q = y[coord * n + k]
         xc = y[S_XC * n + k]
+        yc = y[S_YC * n + k]
+        th = y[S_TH * n + k]
+        ph = y[S_PH * n + k]
+        # the disturbed coordinate, selected rather than indexed: an indexed load would
+        # keep the compiler from vectorising the loop (it cannot bound the index)
+        coord = spec[SP_COORD * n + k]
+        q = yc if coord == S_YC else xc
+        q = th if coord == S_TH else q
+        q = ph if coord == S_PH else q
         # local displacements and their deviations from the local set-points
-        xa = xc + a * y[S_TH * n + k]
-        xb = xc - b * y[S_TH * n + k]
-        ya = y[S_YC * n + k] + a * y[S_PH * n + k]
-        yb = y[S_YC * n + k] - b * y[S_PH * n + k]
+        xa = xc + a * th
+        xb = xc - b * th
+        ya = yc + a * ph
+        yb = yc - b * ph
         r_x = p[P_REF_XC * n + k]
         r_t = p[P_REF_TH * n + k]
         r_y = p[P_REF_YC * n + k]
@@ -119,59 +129,54 @@ def update_flat(t, t_next, y, p, spec, acc, n):
         i2 = y[(S_I1 + 1) * n + k]
         i3 = y[(S_I1 + 2) * n + k]
         i4 = y[(S_I1 + 3) * n + k]
-        acc[A_T_LAST * n + k] = t
-        if not_finite(xa + xb + ya + yb + q + i1 + i2 + i3 + i4):
-            acc[A_TOUCH_T * n + k] = t
-            acc[A_TOUCH_AXIS * n + k] = TOUCHDOWN_DIVERGED
-            acc[A_ACTIVE * n + k] = 0.0
-            continue
+        diverged = not_finite(xa + xb + ya + yb + q + i1 + i2 + i3 + i4)
+        live = was_active and not diverged  # the indices take this sample
+        acc[A_T_LAST * n + k] = t if was_active else acc[A_T_LAST * n + k]
+        # touchdown: the first axis (in the order xA, xB, yA, yB) at its clearance
         clearance = p[P_CLEARANCE * n + k]
-        axis = -1
-        if abs(xa) >= clearance:
-            axis = 0
-        elif abs(xb) >= clearance:
-            axis = 1
-        elif abs(ya) >= clearance:
-            axis = 2
-        elif abs(yb) >= clearance:
-            axis = 3
-        if axis >= 0:
-            acc[A_TOUCH_T * n + k] = t
-            acc[A_TOUCH_AXIS * n + k] = axis
-            acc[A_ACTIVE * n + k] = 0.0
-        aq = abs(q)
-        if aq > acc[A_PEAK_DISP * n + k]:
-            acc[A_PEAK_DISP * n + k] = aq
+        axis = 3.0 if abs(yb) >= clearance else -1.0
+        axis = 2.0 if abs(ya) >= clearance else axis
+        axis = 1.0 if abs(xb) >= clearance else axis
+        axis = 0.0 if abs(xa) >= clearance else axis
+        axis = float(TOUCHDOWN_DIVERGED) if diverged else axis
+        touched = was_active and axis >= 0.0
+        acc[A_TOUCH_T * n + k] = t if touched else acc[A_TOUCH_T * n + k]
+        acc[A_TOUCH_AXIS * n + k] = axis if touched else acc[A_TOUCH_AXIS * n + k]
+        peak = acc[A_PEAK_DISP * n + k]
+        peak = abs(q) if (live and abs(q) > peak) else peak
+        acc[A_PEAK_DISP * n + k] = peak
         imax = max(abs(i1), abs(i2), abs(i3), abs(i4))
-        if y.shape[0] > N_STATES * n and p[P_COIL_EXACT * n + k] != 0.0:
+        if y.shape[0] > N_STATES * n:
             # exact coil model: coil 2 has a current of its own (flat y with extension rows)
+            exact = p[P_COIL_EXACT * n + k] != 0.0
             for c in range(4):
-                imax = max(imax, abs(y[(S_J1 + c) * n + k]))
-        if imax > acc[A_PEAK_CURRENT * n + k]:
-            acc[A_PEAK_CURRENT * n + k] = imax
-            acc[A_PEAK_POWER * n + k] = p[P_R * n + k] * imax * imax
-        if r != 0.0:
-            sq = q if r > 0.0 else -q
-            if sq > acc[A_QMAX * n + k]:
-                acc[A_QMAX * n + k] = sq
-            band = 0.02 * abs(r)
-        else:
-            band = 0.02 * acc[A_PEAK_DISP * n + k]
-        if abs(q - r) > band:
-            acc[A_SETTLE * n + k] = t_next
-        if t >= 0.6 * t_end:
-            if xc > acc[A_ORB_MAX * n + k]:
-                acc[A_ORB_MAX * n + k] = xc
-            if xc < acc[A_ORB_MIN * n + k]:
-                acc[A_ORB_MIN * n + k] = xc
-        if t >= 0.75 * t_end:
-            if dev > acc[A_WIN2 * n + k]:
-                acc[A_WIN2 * n + k] = dev
-        elif t >= 0.5 * t_end:
-            if dev > acc[A_WIN1 * n + k]:
-                acc[A_WIN1 * n + k] = dev
-        if t_next > t_end * (1.0 + 1e-12):
-            acc[A_ACTIVE * n + k] = 0.0
+                jc = abs(y[(S_J1 + c) * n + k])
+                imax = jc if (exact and jc > imax) else imax
+        new_peak_current = live and imax > acc[A_PEAK_CURRENT * n + k]
+        acc[A_PEAK_CURRENT * n + k] = (imax if new_peak_current
+                                       else acc[A_PEAK_CURRENT * n + k])
+        acc[A_PEAK_POWER * n + k] = (p[P_R * n + k] * imax * imax if new_peak_current
+                                     else acc[A_PEAK_POWER * n + k])
+        step = r != 0.0
+        sq = q if r > 0.0 else -q
+        qmax = acc[A_QMAX * n + k]
+        acc[A_QMAX * n + k] = sq if (live and step and sq > qmax) else qmax
+        band = 0.02 * abs(r) if step else 0.02 * peak
+        acc[A_SETTLE * n + k] = (t_next if (live and abs(q - r) > band)
+                                 else acc[A_SETTLE * n + k])
+        in_orbit = live and t >= 0.6 * t_end
+        orb_max = acc[A_ORB_MAX * n + k]
+        orb_min = acc[A_ORB_MIN * n + k]
+        acc[A_ORB_MAX * n + k] = xc if (in_orbit and xc > orb_max) else orb_max
+        acc[A_ORB_MIN * n + k] = xc if (in_orbit and xc < orb_min) else orb_min
+        last_quarter = t >= 0.75 * t_end
+        third_quarter = t >= 0.5 * t_end and not last_quarter
+        win2 = acc[A_WIN2 * n + k]
+        win1 = acc[A_WIN1 * n + k]
+        acc[A_WIN2 * n + k] = dev if (live and last_quarter and dev > win2) else win2
+        acc[A_WIN1 * n + k] = dev if (live and third_quarter and dev > win1) else win1
+        done = touched or (live and t_next > t_end * (1.0 + 1e-12))
+        acc[A_ACTIVE * n + k] = 0.0 if done else acc[A_ACTIVE * n + k]
 
 
 @njit(**JIT_INLINE)
