@@ -20,7 +20,7 @@ from numba import njit
 def prefer_wide_vectors() -> bool:
     """Let LLVM use 512-bit vectors where the CPU has AVX-512.
 
-    LLVM's tuning for these CPUs prefers 256-bit vectors; the batch kernel, 16 runs wide,
+    LLVM's tuning for these CPUs prefers 256-bit vectors; the batch kernel, a block of runs wide,
     runs about a third faster with 512-bit ones (bench/). This sets numba's CPU features
     (host features plus ``-prefer-256-bit``) before the package compiles anything. It has
     no effect when numba has already compiled code in this process, when

@@ -57,10 +57,12 @@ from .models.rotor import (
 
 __all__ = ["rk4_block", "dopri5_run", "run_batch", "BLOCK"]
 
-BLOCK = 16
+BLOCK = 32
 """Runs integrated together in one block of the batch: a compile-time constant, so the
-loops over its runs get constant strides and vectorise (16 fills two AVX2/AVX-512 registers
-per quantity)."""
+loops over its runs get constant strides and vectorise (32 fills four AVX-512 registers per
+quantity). Measured on the 2-core AVX-512 machine (one thread, alternating in one process):
+32 runs take 8-13 % less time per run-step than 16; 64 take 40 % more (the block's
+parameters, 100 rows, no longer fit the 48 KiB L1 cache)."""
 
 # Dormand-Prince 5(4) tableau (Hairer, Norsett & Wanner, Solving ODEs I, table 5.2).
 DOPRI5_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
