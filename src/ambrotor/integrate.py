@@ -114,24 +114,25 @@ def _rk4_step(y, p, meas, u, sampled, h, ph, rot, phs, kst, incr, ytmp, frozen, 
     ph3 = ph[8 * n:]
     _rotate(ph1, rot, ph2, n)
     _rotate(ph2, rot, ph3, n)
-    for j in range(size):
-        incr[j] = 0.0
     for stage in range(4):
-        c = RK4_NODE[stage] * h
-        for j in range(size):
-            ytmp[j] = y[j] + c * kst[j] if stage > 0 else y[j]
+        # One pass over the previous stage's derivative both forms this stage's state and
+        # adds it to the increment (two passes cost measurably more); stage 1 reads y.
+        if stage > 0:
+            c = RK4_NODE[stage] * h
+            w = RK4_WEIGHT[stage - 1] * h
+            for j in range(size):
+                ytmp[j] = y[j] + c * kst[j]
+                incr[j] = incr[j] + w * kst[j] if stage > 1 else w * kst[j]
         # phases of the stage: rows of ph (start, half and end of the step)
         row = 4 * n * (0 if stage == 0 else (1 if stage < 3 else 2))
         for j in range(4 * n):
             phs[j] = ph[row + j]
-        _stage_inline(phs, ytmp, p, meas, u, sampled, kst, n, ext)
-        w = RK4_WEIGHT[stage] * h
-        for j in range(size):
-            incr[j] += w * kst[j]
+        _stage_inline(phs, y if stage == 0 else ytmp, p, meas, u, sampled, kst, n, ext)
+    w = RK4_WEIGHT[3] * h
     for j in range(ns):
         for k in range(n):
             m = j * n + k
-            y[m] = y[m] + incr[m] if frozen[k] != 0.0 else y[m]
+            y[m] = y[m] + (incr[m] + w * kst[m]) if frozen[k] != 0.0 else y[m]
     for j in range(4 * n):
         ph1[j] = ph3[j]
 
