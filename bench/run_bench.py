@@ -138,8 +138,15 @@ KERNEL = ("derived inverses (9ed02cc)" if hasattr(_layout, "P_INV_MASS")
           else "per-axis gains (5e004ca)")
 FLOPS_TABLE = FLOPS_TABLES[KERNEL]
 FLOPS_PER_RHS = sum(FLOPS_TABLE.values())
+# The controller's share of (C): (B)'s 89 add/sub + 92 mul + 1 div, the division by the
+# injection frequency replaced by a multiplication by its derived inverse: 182 flops; the
+# plant the other 162. A sampled controller is evaluated once per step, the plant at
+# each of the four stages.
+FLOPS_CONTROL = 182 if KERNEL == "derived inverses (9ed02cc)" else None
 PHASE_FLOPS_PER_STEP = 12
 FLOPS_PER_STEP = 4 * FLOPS_PER_RHS + PHASE_FLOPS_PER_STEP
+FLOPS_PER_STEP_SAMPLED = (4 * (FLOPS_PER_RHS - FLOPS_CONTROL) + FLOPS_CONTROL
+                          + PHASE_FLOPS_PER_STEP if FLOPS_CONTROL else None)
 RK4_COMBINE_FLOPS_PER_STEP = 208
 
 
@@ -538,12 +545,18 @@ def ours_final_states(P, Y, S, cols, n_steps, sampled=False):
     return y.T.copy()
 
 
-def bench_batch(cfg, quick, log):
+def bench_batch(cfg, quick, log, sampled):
+    """N runs of 0.3 s: ours (simulate_batch, and simulate_arrays on the packed arrays)
+    against a vectorised NumPy RK4 and jax.vmap of a jitted RK4, all with the controller
+    of ``sampled``: True, the sampled controller at the 10 kHz control rate (the voltage
+    computed once per step and held, as in the single-run headline; the baselines hold it
+    the same way), False, continuous control (the voltage evaluated at every RK4 stage).
+    The final states of a subset of runs are checked against ours."""
     N = 2000 if quick else 10000
     n_steps = int(round(BATCH_DURATION / DT))
-    solver = Solver(method="rk4", dt=DT)
+    solver = Solver(method="rk4", dt=DT, sampled=sampled)
     cases = batch_cases(N)
-    res = {"N": N, "steps": n_steps, "duration_s": BATCH_DURATION,
+    res = {"N": N, "steps": n_steps, "duration_s": BATCH_DURATION, "sampled": sampled,
            "cases": "{'scenario': 'step', 'amplitude': geomspace(1e-6, 2e-4, N), "
                     "'duration': 0.3}", "load_start": load1()}
 
@@ -566,16 +579,17 @@ def bench_batch(cfg, quick, log):
 
     K = 64
     cols = np.unique(np.linspace(0, N - 1, K).round().astype(int))
-    y_ours = ours_final_states(P, Y, S, cols, n_steps)
+    y_ours = ours_final_states(P, Y, S, cols, n_steps, sampled)
 
     # Baseline A: vectorised NumPy RK4 over the same N runs. Fixed-step RK4 costs exactly
     # steps x (cost of one step), so in quick mode fewer steps are timed and scaled.
     np_steps = 300 if quick else n_steps
     Pn, Yn = P.T.copy(), Y.T.copy()  # (N, N_PARAMS), (N, 16)
-    baselines.rk4_numpy(Yn[:16], Pn[:16], 2, DT)  # warm-up
-    t_np, times_np, _ = median_time(lambda: baselines.rk4_numpy(Yn, Pn, np_steps, DT), 3)
+    baselines.rk4_numpy(Yn[:16], Pn[:16], 2, DT, sampled=sampled)  # warm-up
+    t_np, times_np, _ = median_time(
+        lambda: baselines.rk4_numpy(Yn, Pn, np_steps, DT, sampled=sampled), 3)
     t_np_full = t_np * n_steps / np_steps
-    y_np = baselines.rk4_numpy(Yn[cols], Pn[cols], n_steps, DT)
+    y_np = baselines.rk4_numpy(Yn[cols], Pn[cols], n_steps, DT, sampled=sampled)
     d_np, d_np_zero = rel_diff_runs(y_np, y_ours)
     res.update(numpy_timed_steps=np_steps, numpy_s_measured=t_np, numpy_times_s=times_np,
                numpy_s=t_np_full, numpy_runs_per_s=N / t_np_full,
@@ -588,7 +602,7 @@ def bench_batch(cfg, quick, log):
     if baselines.jax_available():
         import jax
 
-        f = baselines.make_jax_rk4(n_steps, DT)
+        f = baselines.make_jax_rk4(n_steps, DT, sampled=sampled)
         t0 = time.perf_counter()
         f(Yn, Pn)  # compile for this shape, excluded from the timing
         t_compile = time.perf_counter() - t0
@@ -606,57 +620,21 @@ def bench_batch(cfg, quick, log):
                    jax_max_rel_diff=None)
         log("    jax: not importable, skipped (pip install jax)")
     res["checked_runs"] = int(len(cols))
-    res["sampled"] = bench_batch_sampled(cfg, cases, packed, cols, n_steps, np_steps, log)
     res["load_end"] = load1()
     return res
 
 
-def bench_batch_sampled(cfg, cases, packed, cols, n_steps, np_steps, log):
-    """The same batch with the sampled controller at the 10 kHz control rate (the voltage
-    computed once per step and held, as in the single-run headline), against NumPy and
-    JAX RK4 that hold the voltage the same way. Reported beside the continuous-control
-    headline, not instead of it."""
-    N = packed.n
-    solver = Solver(method="rk4", dt=DT, sampled=True)
-    P, Y, S = packed.p, packed.y0, packed.spec
-    simulate_batch(cfg, batch_cases(64), solver=solver)  # warm-up
-    t_b, times_b, _ = median_time(lambda: simulate_batch(cfg, cases, solver=solver), 3)
-    y_ours = ours_final_states(P, Y, S, cols, n_steps, sampled=True)
-    Pn, Yn = P.T.copy(), Y.T.copy()
-    t_np, times_np, _ = median_time(
-        lambda: baselines.rk4_numpy(Yn, Pn, np_steps, DT, sampled=True), 3)
-    t_np_full = t_np * n_steps / np_steps
-    d_np, _ = rel_diff_runs(baselines.rk4_numpy(Yn[cols], Pn[cols], n_steps, DT, sampled=True),
-                            y_ours)
-    res = {"ours_s": t_b, "ours_times_s": times_b, "ours_runs_per_s": N / t_b,
-           "numpy_s": t_np_full, "numpy_times_s": times_np, "numpy_speedup": t_np_full / t_b,
-           "numpy_max_rel_diff": d_np, "jax_s": None, "jax_speedup": None,
-           "jax_max_rel_diff": None}
-    log(f"    sampled control: ours {t_b:.3f} s ({N / t_b:.0f} runs/s), numpy "
-        f"{t_np_full:.2f} s ({t_np_full / t_b:.1f}x), max rel diff {d_np:.2e}  "
-        f"[load {load1()}]")
-    if baselines.jax_available():
-        f = baselines.make_jax_rk4(n_steps, DT, sampled=True)
-        f(Yn, Pn)  # compile for this shape
-        t_jax, times_jax, y_jax = median_time(lambda: f(Yn, Pn), 3)
-        d_jax, _ = rel_diff_runs(y_jax[cols], y_ours)
-        res.update(jax_s=t_jax, jax_times_s=times_jax, jax_speedup=t_jax / t_b,
-                   jax_max_rel_diff=d_jax)
-        log(f"    sampled control: jax {t_jax:.3f} s ({t_jax / t_b:.1f}x), max rel diff "
-            f"{d_jax:.2e}  [load {load1()}]")
-    return res
-
-
 def bench_vector_evidence(cfg, log):
-    """Per run and step, one thread: the single-run kernel (block width 1) against the
-    batch kernel (blocks of BLOCK runs). A ratio well above 1 means the block kernel's SIMD
-    path (packed instructions, see cold_start.count_simd) is the one that runs."""
+    """Per run and step, one thread, sampled control (the headline's): the single-run
+    kernel (block width 1) against the batch kernel (blocks of BLOCK runs). A ratio well
+    above 1 means the block kernel's SIMD path (packed instructions, see
+    cold_start.count_simd) is the one that runs."""
     import numba
 
     la0 = load1()
     n_steps = int(round(BATCH_DURATION / DT))
-    solver = Solver(method="rk4", dt=DT)
-    packed = pack_cases(cfg, batch_cases(32 * BLOCK))
+    solver = Solver(method="rk4", dt=DT, sampled=True)
+    packed = pack_cases(cfg, batch_cases(16 * BLOCK))
     P, Y, S = packed.p, packed.y0, packed.spec
     threads = numba.get_num_threads()
     numba.set_num_threads(1)
@@ -668,7 +646,7 @@ def bench_vector_evidence(cfg, log):
             for c in range(8):
                 rk4_block_call(np.ascontiguousarray(Y[:, c:c + 1]),
                                np.ascontiguousarray(P[:, c:c + 1]),
-                               np.ascontiguousarray(S[:, c:c + 1]), n_steps)
+                               np.ascontiguousarray(S[:, c:c + 1]), n_steps, sampled=True)
 
         one()
         t_one, _, _ = median_time(one, 3)
@@ -889,8 +867,10 @@ def main(argv=None):
     ss = bench_single_sampled(cfg, args.quick, log)
     log("[3/6] single run, continuous control: 1 s, dt = 1e-4, fig9_step")
     sc = bench_single_continuous(cfg, args.quick, log)
-    log("[4/6] batch: 0.3 s per run, dt = 1e-4, RK4, continuous control")
-    batch = bench_batch(cfg, args.quick, log)
+    log("[4/6] batch: 0.3 s per run, dt = 1e-4, RK4, sampled control at 10 kHz (headline), "
+        "then continuous control")
+    batch = bench_batch(cfg, args.quick, log, sampled=True)
+    batch_cont = bench_batch(cfg, args.quick, log, sampled=False)
     vec = bench_vector_evidence(cfg, log)
     log("[5/6] accuracy of the indices and RK4 convergence")
     acc = accuracy.run_accuracy(cfg, log=lambda m: None)
@@ -906,8 +886,9 @@ def main(argv=None):
     # FLOP rate of the batch kernel (raw simulate_arrays, without the packing)
     peak = machine["peak_gflops"]
     run_steps_per_s = batch["raw_runs_per_s"] * batch["steps"]
-    achieved = run_steps_per_s * FLOPS_PER_STEP / 1e9
-    achieved_rk4 = run_steps_per_s * (FLOPS_PER_STEP + RK4_COMBINE_FLOPS_PER_STEP) / 1e9
+    achieved = run_steps_per_s * FLOPS_PER_STEP_SAMPLED / 1e9
+    achieved_rk4 = run_steps_per_s * (FLOPS_PER_STEP_SAMPLED + RK4_COMBINE_FLOPS_PER_STEP) / 1e9
+    achieved_cont = batch_cont["raw_runs_per_s"] * batch_cont["steps"] * FLOPS_PER_STEP / 1e9
     simd = None
     if compile_ is not None:
         simd = compile_["batch"]["cold"].get("simd")
@@ -974,45 +955,41 @@ def main(argv=None):
     log(f"  (*) not accuracy-matched, for scale only: {sc['scipy_max_step_dt_nfev']} scipy "
         f"right-hand sides vs our RK4's {sc['rk4_rhs_evaluations']}")
 
-    tb = batch["ours_s"]
-    rows = [
-        (f"ours simulate_batch N={batch['N']} (incl. packing)", f"{tb:.3f} s",
-         f"{batch['ours_runs_per_s']:.0f}", "1", f"{batch['load_start']}"),
-        ("  of which pack_cases", f"{batch['pack_s']:.3f} s", "",
-         f"{batch['pack_s'] / tb:.3f}", ""),
-        ("ours simulate_arrays (packed arrays)", f"{batch['raw_s']:.3f} s",
-         f"{batch['raw_runs_per_s']:.0f}", f"{batch['raw_s'] / tb:.2f}", ""),
-        ("numpy RK4" + (f" ({batch['numpy_timed_steps']} steps, scaled)"
-                        if batch['numpy_timed_steps'] != batch['steps'] else ""),
-         f"{batch['numpy_s']:.2f} s", f"{batch['numpy_runs_per_s']:.0f}",
-         f"{batch['numpy_speedup']:.1f}", ""),
-        ("jax vmap+jit RK4 (CPU, f64)" if batch.get("jax_s") is not None else "jax",
-         fmt(batch.get("jax_s"), " s"),
-         f"{batch['jax_runs_per_s']:.0f}" if batch.get("jax_runs_per_s") else "n/a",
-         fmt(batch.get("jax_speedup"), "", 3), f"{batch['load_end']}"),
-    ]
-    bs = batch["sampled"]
-    rows += [
-        ("SAMPLED control (10 kHz, zero-order hold):", "", "", "", ""),
-        (f"ours simulate_batch N={batch['N']} (incl. packing)", f"{bs['ours_s']:.3f} s",
-         f"{bs['ours_runs_per_s']:.0f}", "1", ""),
-        ("numpy RK4, voltage held", f"{bs['numpy_s']:.2f} s",
-         f"{batch['N'] / bs['numpy_s']:.0f}", f"{bs['numpy_speedup']:.1f}", ""),
-        ("jax vmap+jit RK4, voltage held", fmt(bs.get("jax_s"), " s"),
-         f"{batch['N'] / bs['jax_s']:.0f}" if bs.get("jax_s") else "n/a",
-         fmt(bs.get("jax_speedup"), "", 3), ""),
-    ]
+    def batch_rows(b):
+        tb = b["ours_s"]
+        return [
+            (f"ours simulate_batch N={b['N']} (incl. packing)", f"{tb:.3f} s",
+             f"{b['ours_runs_per_s']:.0f}", "1", f"{b['load_start']}"),
+            ("  of which pack_cases", f"{b['pack_s']:.3f} s", "", f"{b['pack_s'] / tb:.3f}", ""),
+            ("ours simulate_arrays (packed arrays)", f"{b['raw_s']:.3f} s",
+             f"{b['raw_runs_per_s']:.0f}", f"{b['raw_s'] / tb:.2f}", ""),
+            ("numpy RK4" + (f" ({b['numpy_timed_steps']} steps, scaled)"
+                            if b['numpy_timed_steps'] != b['steps'] else ""),
+             f"{b['numpy_s']:.2f} s", f"{b['numpy_runs_per_s']:.0f}",
+             f"{b['numpy_speedup']:.1f}", ""),
+            ("jax vmap+jit RK4 (CPU, f64)" if b.get("jax_s") is not None else "jax",
+             fmt(b.get("jax_s"), " s"),
+             f"{b['jax_runs_per_s']:.0f}" if b.get("jax_runs_per_s") else "n/a",
+             fmt(b.get("jax_speedup"), "", 3), f"{b['load_end']}"),
+        ]
+
+    rows = ([("SAMPLED control (10 kHz, zero-order hold; headline):", "", "", "", "")]
+            + batch_rows(batch)
+            + [("CONTINUOUS control (voltage at every stage):", "", "", "", "")]
+            + batch_rows(batch_cont))
     log("")
-    log("(c) batch: N runs of 0.3 s (3000 RK4 steps), continuous control (the headline), "
-        "then the same with the sampled controller")
+    log("(c) batch: N runs of 0.3 s (3000 RK4 steps), the sampled controller at 10 kHz (the "
+        "headline; the baselines hold the voltage too), then continuous control")
     print_table(log, ("method", "time", "runs/s", "t / t_ours", "load"), rows,
                 (46, 11, 10, 12, 8))
     log("  t / t_ours: time over our simulate_batch time (the speedup of ours for the "
         "baselines)")
-    log(f"  one thread, per run and step: block kernel {vec['ns_per_run_step_block']:.1f} ns, "
-        f"single-run kernel {vec['ns_per_run_step_single']:.1f} ns ({vec['block_gain']:.2f}x)")
-    log(f"  final states of {batch['checked_runs']} runs vs ours: numpy "
-        f"{batch['numpy_max_rel_diff']:.1e}, jax {fmt(batch.get('jax_max_rel_diff'))}")
+    log(f"  one thread, per run and step (sampled): block kernel "
+        f"{vec['ns_per_run_step_block']:.1f} ns, single-run kernel "
+        f"{vec['ns_per_run_step_single']:.1f} ns ({vec['block_gain']:.2f}x)")
+    for label, b in (("sampled", batch), ("continuous", batch_cont)):
+        log(f"  final states of {b['checked_runs']} runs vs ours ({label}): numpy "
+            f"{b['numpy_max_rel_diff']:.1e}, jax {fmt(b.get('jax_max_rel_diff'))}")
 
     log("")
     log(f"start-up: ambrotor simulate --json {fmt(startup.get('startup_s'), ' s')}"
@@ -1028,10 +1005,12 @@ def main(argv=None):
             else:
                 log(f"first {call} call, empty numba cache: failed ({c.get('error')})")
     log("")
-    log(f"FLOPs: {FLOPS_PER_RHS} per RHS+controller evaluation and run ({FLOPS_TABLE}); "
-        f"{FLOPS_PER_STEP} per RK4 step (4 evaluations + 12 for the phase rotations)")
-    log(f"  batch kernel: {achieved:.2f} GFLOP/s ({achieved_rk4:.2f} with the RK4 "
-        f"combinations); peak {peak:.1f} GFLOP/s ({machine['isa_assumed']}, "
+    log(f"FLOPs: {FLOPS_PER_RHS} per RHS+controller evaluation and run ({FLOPS_TABLE}; "
+        f"the controller {FLOPS_CONTROL}); per RK4 step {FLOPS_PER_STEP_SAMPLED} with the "
+        f"sampled controller (4 plant evaluations, 1 controller, 12 for the phase rotations), "
+        f"{FLOPS_PER_STEP} with the continuous one")
+    log(f"  batch kernel, sampled: {achieved:.2f} GFLOP/s ({achieved_rk4:.2f} with the RK4 "
+        f"combinations; continuous {achieved_cont:.2f}); peak {peak:.1f} GFLOP/s ({machine['isa_assumed']}, "
         f"{machine['clock_ghz_assumed']:.2f} GHz, {machine['cores']} cores) -> "
         f"{100 * achieved / peak:.2f} % ({100 * achieved / machine['peak_gflops_avx2']:.2f} % "
         f"of the AVX2 peak {machine['peak_gflops_avx2']:.1f})")
@@ -1055,9 +1034,9 @@ def main(argv=None):
         "batch_runs_per_s": batch["ours_runs_per_s"],
         "batch_speedup_vs_numpy": batch["numpy_speedup"],
         "batch_speedup_vs_jax": batch.get("jax_speedup"),
-        "batch_sampled_runs_per_s": batch["sampled"]["ours_runs_per_s"],
-        "batch_sampled_speedup_vs_numpy": batch["sampled"]["numpy_speedup"],
-        "batch_sampled_speedup_vs_jax": batch["sampled"]["jax_speedup"],
+        "batch_continuous_runs_per_s": batch_cont["ours_runs_per_s"],
+        "batch_continuous_speedup_vs_numpy": batch_cont["numpy_speedup"],
+        "batch_continuous_speedup_vs_jax": batch_cont.get("jax_speedup"),
         "startup_s": startup.get("startup_s"),
         "compile_s": (compile_["simulate"]["cold"].get("first_call_s")
                       if compile_ is not None else None),
@@ -1065,7 +1044,8 @@ def main(argv=None):
                             if compile_ is not None else None),
         "kernel": KERNEL,
         "flops_per_rhs": FLOPS_PER_RHS,
-        "flops_per_step": FLOPS_PER_STEP,
+        "flops_per_step": FLOPS_PER_STEP_SAMPLED,
+        "flops_per_step_continuous": FLOPS_PER_STEP,
         "achieved_gflops": achieved,
         "peak_gflops": peak,
         "fraction_of_peak": achieved / peak,
@@ -1088,6 +1068,8 @@ def main(argv=None):
             "single_sampled": ss,
             "single_continuous": sc,
             "batch": batch,
+            "batch_continuous": batch_cont,
+            "achieved_gflops_continuous": achieved_cont,
             "vector_evidence": vec,
             "transcription_check": transcription,
             "startup": startup,
@@ -1099,7 +1081,7 @@ def main(argv=None):
             "rk4_combine_flops_per_step_not_counted": RK4_COMBINE_FLOPS_PER_STEP,
             "achieved_gflops_incl_rk4": achieved_rk4,
             "achieved_gflops_with_packing": (batch["ours_runs_per_s"] * batch["steps"]
-                                             * FLOPS_PER_STEP / 1e9),
+                                             * FLOPS_PER_STEP_SAMPLED / 1e9),
             "fraction_of_avx2_peak": achieved / machine["peak_gflops_avx2"],
             "waited_for_idle_s": waited,
             "bench_wall_s": time.perf_counter() - t_start,
