@@ -304,6 +304,31 @@ def test_cli_grid_from_the_command_line(tmp_path):
         assert (tmp_path / "cl" / name).exists(), name
 
 
+
+def test_cli_control_option_selects_the_sampled_controller(tmp_path):
+    """--control sampled gives the batch API's sampled-controller indices, which differ
+    from the continuous ones (the held voltage is a delay of up to one period)."""
+    from ambrotor.batch import simulate_batch
+    from ambrotor.simulate import Solver
+
+    amplitudes = [1e-4, 4e-4]
+    status, _, stderr = run_cli([
+        "sweep", "--grid", "amplitude=1e-4,4e-4", "--duration", "0.05", "--control",
+        "sampled", "--no-figures", "--name", "ctl", "--out", tmp_path / "ctl"])
+    assert status == 0, stderr
+    table = read_table(tmp_path / "ctl" / "table.parquet")
+    cfg = load_preset("l75")
+    cases = {"scenario": "step", "amplitude": amplitudes, "duration": 0.05}
+    sampled = simulate_batch(cfg, cases, solver=Solver.from_config(cfg, sampled=True))
+    continuous = simulate_batch(cfg, cases, solver=Solver.from_config(cfg, sampled=False))
+    np.testing.assert_array_equal(np.asarray(table["peak_current"]),
+                                  sampled.indices["peak_current"])
+    assert not np.allclose(sampled.indices["peak_current"], continuous.indices["peak_current"],
+                           rtol=1e-6, atol=0.0)
+    status, _, stderr = run_cli(["sweep", "--grid", "amplitude=1e-4", "--control", "zoh",
+                                 "--out", tmp_path / "bad"])
+    assert status == 2 and "--control" in stderr
+
 # ------------------------------------------------------------------------------------------
 # nothing lost: Ctrl-C, a killed client
 # ------------------------------------------------------------------------------------------

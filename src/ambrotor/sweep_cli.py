@@ -111,7 +111,7 @@ def build_description(args) -> tuple[dict, Path]:
             raise SweepError("--samples: no [random] or [tolerances] key to draw")
         for section in drawn:
             data[section]["n"] = args.samples
-    for name in ("name", "chunk", "duration", "seed", "method", "dt"):
+    for name in ("name", "chunk", "duration", "seed", "method", "dt", "control"):
         v = getattr(args, name)
         if v is not None:
             data["sweep"][name] = v
@@ -241,6 +241,10 @@ def register(sub, common) -> None:
     p.add_argument("--seed", type=int, help="seed of the random draws")
     p.add_argument("--method", choices=["rk4", "dopri5"], help="integrator")
     p.add_argument("--dt", type=float, help="step / control period, s")
+    p.add_argument("--control", choices=["continuous", "sampled"],
+                   help="controller: continuous, or sampled at the rate 1/dt with the "
+                        "voltage held between samples (default: the configuration's "
+                        "simulation.control)")
     p.add_argument("--scheduler", metavar="ADDRESS",
                    help="run the chunks on a Dask cluster: scheduler address or scheduler file")
     p.add_argument("--retries", type=int, default=2, metavar="N",
