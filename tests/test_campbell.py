@@ -10,7 +10,7 @@ import pytest
 from matplotlib.figure import Figure
 
 from ambrotor.campbell import (
-    X_ROWS, Y_ROWS, campbell, campbell_from_matrices, complex_coordinates, modal_analysis,
+    X_ROWS, Y_ROWS, campbell, campbell_from_matrices, complex_coordinates,
     report_section, whirl_index,
 )
 from ambrotor.config import dump_config

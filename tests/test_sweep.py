@@ -8,7 +8,6 @@ import contextlib
 import io
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -20,7 +19,7 @@ import pytest
 
 from ambrotor import load_preset
 from ambrotor.sweep import (
-    TEST_DELAY_ENV, SweepError, compute_table, load_sweep, make_plan, parse_sweep, read_table,
+    TEST_DELAY_ENV, compute_table, load_sweep, make_plan, parse_sweep, read_table,
     report_section, run_sweep,
 )
 
