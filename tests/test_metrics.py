@@ -343,3 +343,44 @@ def test_indices_from_array_names_axes_and_drops_nan():
         is None
     assert Indices.from_array([0, 0.1, 4, 0, 0, 0, 0, 0, 0]).touchdown_axis == "diverged"
     assert Indices.from_array([0, 0.1, 1, 0, 0, 0, 0, 0, 0]).touchdown_axis == "xB"
+
+
+def test_a_block_of_runs_gives_each_run_its_own_indices(l75):
+    """Runs updated side by side (one column each, as the batch's blocks are) get the
+    indices they get alone: each column reads its own disturbed coordinate (xc, yc, theta,
+    phi) and keeps its own accumulators, also when a neighbour touches down or diverges."""
+    T, dt = 0.05, 1e-4
+    t = _grid(T, dt)
+    runs = []
+    for axis, coord in (("xc", S_XC), ("yc", S_YC), ("theta", S_TH), ("phi", S_PH)):
+        p, spec = _setup(l75, Scenario("step", axis, 1e-5), T)
+        Y = np.zeros((len(t), N_STATES))
+        Y[:, coord] = 1e-5 * (1 - np.exp(-t / 0.004)) * (1 + 0.1 * coord * np.sin(900 * t))
+        Y[:, S_I1 + coord % 4] = 0.1 * np.sin(300 * t + coord)
+        runs.append((p, spec, Y))
+    p, spec, Y = runs[0]
+    Y = Y.copy()
+    Y[300:, S_XC] = 2e-3  # past the clearance: touchdown at t = 0.03 s
+    runs.append((p, spec, Y))
+    Y = Y.copy()
+    Y[200:, S_I2] = np.nan  # diverged at t = 0.02 s
+    runs.append((p, spec, Y))
+    alone = [feed(t, Y, p, spec)[0] for p, spec, Y in runs]
+    M = len(runs)
+    P = np.ascontiguousarray(np.stack([r[0] for r in runs], axis=1))
+    S = np.ascontiguousarray(np.stack([r[1] for r in runs], axis=1))
+    acc = np.empty((metrics.N_ACC, M))
+    metrics.init(acc)
+    y = np.empty((N_STATES, M))
+    for k in range(len(t)):
+        for c, (_, _, Yc) in enumerate(runs):
+            y[:, c] = Yc[k]
+        metrics.update(float(t[k]), float(t[k] + dt), y, P, S, acc)
+    out = np.empty((metrics.N_INDICES, M))
+    metrics.finalize(S, acc, out)
+    for c in range(M):
+        np.testing.assert_array_equal(out[:, c], [alone[c][name] for name in metrics.INDEX_NAMES])
+    assert out[metrics.INDEX_NAMES.index("touchdown_axis"), 4] == 0
+    assert out[metrics.INDEX_NAMES.index("touchdown_axis"), 5] == metrics.TOUCHDOWN_DIVERGED
+    peaks = out[metrics.INDEX_NAMES.index("peak_displacement"), :4]
+    assert np.all(peaks > 1e-5) and len(set(peaks)) == 4
