@@ -121,10 +121,11 @@ TARGETS = {
 # Both: no trigonometric call; the unbalance phase is advanced by rotation, 2 rotations per
 # step (4 mul + 2 add each) = 12 flops per step and run (the exact cos/sin every 128 steps
 # is neglected). Every add, multiply and division counts as one flop. The RK4 combinations
-# (3 x 16 x 2 for the stage arguments + 16 x 7 for the update = 208 per step and run, with
-# 0.5*h and h/6 hoisted) and the metric updates are NOT in the headline count, so
+# (as integrate._rk4_step does them since 6806aa6, per state: stage argument and
+# increment 2 + 1, 2 + 2, 2 + 2, final update 3 = 14; x 16 states = 224 per step and run,
+# the step fractions hoisted) and the metric updates are NOT in the headline count, so
 # achieved_gflops is a lower bound of the arithmetic executed; achieved_gflops_incl_rk4
-# adds the 208.
+# adds the 224.
 # --------------------------------------------------------------------------------------
 FLOPS_TABLES = {
     "per-axis gains (5e004ca)": {"add": 80, "mul": 117, "div": 7, "trig": 0},
@@ -138,16 +139,17 @@ KERNEL = ("derived inverses (9ed02cc)" if hasattr(_layout, "P_INV_MASS")
           else "per-axis gains (5e004ca)")
 FLOPS_TABLE = FLOPS_TABLES[KERNEL]
 FLOPS_PER_RHS = sum(FLOPS_TABLE.values())
-# The controller's share of (C): (B)'s 89 add/sub + 92 mul + 1 div, the division by the
-# injection frequency replaced by a multiplication by its derived inverse: 182 flops; the
-# plant the other 162. A sampled controller is evaluated once per step, the plant at
-# each of the four stages.
-FLOPS_CONTROL = 182 if KERNEL == "derived inverses (9ed02cc)" else None
+# The controller's share: (A) 24 add + 28 mul = 52; (B) 89 add/sub + 92 mul + 1 div = 182;
+# (C) the same with the division by the injection frequency replaced by a multiplication
+# by its derived inverse: 182 (the plant the other 162). A sampled controller is
+# evaluated once per step, the plant at each of the four stages.
+FLOPS_CONTROL = {"per-axis gains (5e004ca)": 52, "gain matrix (6694245)": 182,
+                 "derived inverses (9ed02cc)": 182}[KERNEL]
 PHASE_FLOPS_PER_STEP = 12
 FLOPS_PER_STEP = 4 * FLOPS_PER_RHS + PHASE_FLOPS_PER_STEP
 FLOPS_PER_STEP_SAMPLED = (4 * (FLOPS_PER_RHS - FLOPS_CONTROL) + FLOPS_CONTROL
-                          + PHASE_FLOPS_PER_STEP if FLOPS_CONTROL else None)
-RK4_COMBINE_FLOPS_PER_STEP = 208
+                          + PHASE_FLOPS_PER_STEP)
+RK4_COMBINE_FLOPS_PER_STEP = 224
 
 
 # --------------------------------------------------------------------------------------

@@ -380,7 +380,13 @@ def test_a_block_of_runs_gives_each_run_its_own_indices(l75):
     metrics.finalize(S, acc, out)
     for c in range(M):
         np.testing.assert_array_equal(out[:, c], [alone[c][name] for name in metrics.INDEX_NAMES])
-    assert out[metrics.INDEX_NAMES.index("touchdown_axis"), 4] == 0
+    # and the known answers: touchdown at sample 300, divergence at sample 200, both runs
+    # then left alone (their last sample time stays), the others ended at their duration
+    touch = out[metrics.INDEX_NAMES.index("touchdown_time")]
+    assert out[metrics.INDEX_NAMES.index("touchdown_axis"), 4] == 0 and touch[4] == t[300]
     assert out[metrics.INDEX_NAMES.index("touchdown_axis"), 5] == metrics.TOUCHDOWN_DIVERGED
+    assert touch[5] == t[200] and np.all(np.isnan(touch[:4]))
+    assert acc[metrics.A_T_LAST, 4] == t[300] and acc[metrics.A_T_LAST, 5] == t[200]
+    assert np.all(acc[metrics.A_ACTIVE] == 0.0) and np.all(acc[metrics.A_T_LAST, :4] == t[-1])
     peaks = out[metrics.INDEX_NAMES.index("peak_displacement"), :4]
     assert np.all(peaks > 1e-5) and len(set(peaks)) == 4

@@ -303,7 +303,6 @@ def test_cli_grid_from_the_command_line(tmp_path):
         assert (tmp_path / "cl" / name).exists(), name
 
 
-
 def test_cli_control_option_selects_the_sampled_controller(tmp_path):
     """--control sampled gives the batch API's sampled-controller indices, which differ
     from the continuous ones (the held voltage is a delay of up to one period)."""
@@ -327,6 +326,7 @@ def test_cli_control_option_selects_the_sampled_controller(tmp_path):
     status, _, stderr = run_cli(["sweep", "--grid", "amplitude=1e-4", "--control", "zoh",
                                  "--out", tmp_path / "bad"])
     assert status == 2 and "--control" in stderr
+
 
 # ------------------------------------------------------------------------------------------
 # nothing lost: Ctrl-C, a killed client

@@ -62,7 +62,8 @@ BLOCK = 32
 loops over its runs get constant strides and vectorise (32 fills four AVX-512 registers per
 quantity). Measured on the 2-core AVX-512 machine (one thread, alternating in one process):
 32 runs take 8-13 % less time per run-step than 16; 64 take 40 % more (the block's
-parameters, 100 rows, no longer fit the 48 KiB L1 cache)."""
+parameters, 100 rows, no longer fit the 48 KiB L1 cache). A batch of up to 32 runs is one
+block, on one core, and its padding (copies of its last run) grows with the block."""
 
 # Dormand-Prince 5(4) tableau (Hairer, Norsett & Wanner, Solving ODEs I, table 5.2).
 DOPRI5_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
