@@ -423,8 +423,8 @@ def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec
     state layout, a constant (see :func:`_rk4_step`).
     """
     n_states = y.shape[0]
-    # K (7, n_states): the stage derivatives; work (DOPRI5_WORK): stage, new and output states,
-    # phases, voltages, measurement errors
+    # K (7, n_states): the stage derivatives; work (see _dopri5_work): stage, new and output
+    # states, phases, voltages, measurement errors
     ytmp = work[:n_states]
     ynew = work[n_states:2 * n_states]
     yout = work[2 * n_states:3 * n_states]
@@ -603,9 +603,9 @@ def dopri5_run(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u
 @njit(**JIT_INLINE)
 def _dopri5_2d(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats, ext):
     """:func:`dopri5_run` for the state layout ``ext`` (a constant)."""
+    K, work = _dopri5_work(y.shape[0])
     _dopri5_kernel(y.reshape(-1), p.reshape(-1), spec.reshape(-1), acc.reshape(-1), n_samples,
-                   dt, sampled, rtol, atol, rec_y, rec_u, stats, np.empty((7, y.shape[0])),
-                   np.empty(3 * y.shape[0] + DOPRI5_WORK_EXTRA), ext)
+                   dt, sampled, rtol, atol, rec_y, rec_u, stats, K, work, ext)
 
 
 @njit(**JIT)
@@ -616,6 +616,14 @@ def _dopri5_2d_base(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, 
 @njit(**JIT)
 def _dopri5_2d_ext(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats):
     _dopri5_2d(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats, True)
+
+
+@njit(**JIT)
+def _dopri5_work(ns):
+    """Work arrays of :func:`_dopri5_core` for one run of ``ns`` states: the stage
+    derivatives K (7, ns), and the stage, new and output states (ns each) followed by the
+    phases, voltages and measurement errors (DOPRI5_WORK_EXTRA)."""
+    return np.empty((7, ns)), np.empty(3 * ns + DOPRI5_WORK_EXTRA)
 
 
 @njit(**JIT_KERNEL)
@@ -671,9 +679,10 @@ def _dopri5_single(y0, p, spec, i, n_samples, dt, sampled, rtol, atol, out, ext)
     acc = np.empty((metrics.N_ACC, 1))
     ob = np.empty((metrics.N_INDICES, 1))
     ns = y0.shape[0]
+    K, work = _dopri5_work(ns)
     _dopri5_kernel(y.reshape(-1), pb.reshape(-1), sb.reshape(-1), acc.reshape(-1), n_here, dt,
-                   sampled, rtol, atol, np.empty((0, ns)), np.empty((0, 4)), np.zeros(3),
-                   np.empty((7, ns)), np.empty(3 * ns + DOPRI5_WORK_EXTRA), ext)
+                   sampled, rtol, atol, np.empty((0, ns)), np.empty((0, 4)), np.zeros(3), K,
+                   work, ext)
     metrics.finalize(sb, acc, ob)
     for j in range(metrics.N_INDICES):
         out[j, i] = ob[j, 0]
