@@ -6,6 +6,8 @@ row, so that no reader has to remember indices. State order follows eq. 24 of th
 
 from __future__ import annotations
 
+import numpy as np
+
 # --- the 16 states (eq. 24) --------------------------------------------------------------
 S_WXC, S_XC, S_VXC = 0, 1, 2          # integral of xc (m s), xc (m), dxc/dt (m/s)
 S_WYC, S_YC, S_VYC = 3, 4, 5          # the same for yc
@@ -103,8 +105,6 @@ def derive_params(p):
     """Fill the derived rows (P_INV_*) of parameter columns ``p`` (N_PARAMS, ...) in place
     from the primary rows; call it after changing mass, J_r, K0 or the injection frequency.
     Returns ``p``."""
-    import numpy as np
-
     p[P_INV_MASS] = 1.0 / p[P_MASS]
     p[P_INV_JR] = 1.0 / p[P_JR]
     p[P_INV_K0] = 1.0 / p[P_K0]
@@ -112,11 +112,10 @@ def derive_params(p):
     p[P_INJ_INV_OMEGA] = np.where(omega > 0.0, 1.0 / np.where(omega > 0.0, omega, 1.0), 0.0)
     return p
 
+
 def n_states(p) -> int:
     """Rows of the state arrays of parameter columns ``p`` (N_PARAMS, ...): N_STATES_EXT if
     any run uses the exact coil model or a derivative filter, else N_STATES."""
-    import numpy as np
-
     extended = np.any(p[P_COIL_EXACT] != 0.0) or np.any(p[P_DERIV_RATE] > 0.0)
     return N_STATES_EXT if extended else N_STATES
 
@@ -138,8 +137,6 @@ def active_states(p):
     then its coil-2 currents (exact coil model) and filter states (derivative filter), in
     layout order. The other extension rows stay constant and are left out of linear
     models (they would add zero eigenvalues)."""
-    import numpy as np
-
     rows = list(range(N_STATES))
     if p[P_COIL_EXACT] != 0.0:
         rows += [S_J1, S_J2, S_J3, S_J4]
@@ -152,8 +149,6 @@ def extend_states(y0, p):
     """Initial states (N_STATES, N) of runs with parameter columns ``p``, completed to
     :func:`n_states` rows: each coil 2 starts at I0 - i (as in eq. 12), each filter at its
     sensor's displacement (filtered rate 0). Returns ``y0`` itself when no row is added."""
-    import numpy as np
-
     ns = n_states(p)
     if ns == y0.shape[0]:
         return y0
