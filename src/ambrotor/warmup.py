@@ -1,0 +1,95 @@
+"""Compiling kernels before their first use, in a second process.
+
+numba compiles a kernel at its first call, on the calling core, and keeps it in its disk
+cache. ``ambrotor report`` with an empty cache spends most of its first run compiling, one
+kernel after another (measured: about 19 s for each single-run RK4 kernel, 25 s for the
+batch kernel, on the 2-core machine of bench/), while the other core idles. The kernels of
+the 24-row state layout (exact coil model, PID derivative filter) are called only late in
+the report; :func:`start_background_warmup` compiles them in a second process meanwhile,
+and the report then loads them from the cache. Where they are cached already, the second
+process only loads them (a second or two on the other core).
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+__all__ = ["warm_extension_rows", "start_background_warmup", "finish_warmup"]
+
+WARMUP_DURATION_SAMPLES = 10
+"""Length of the warm-up simulation, in controller samples: any length compiles the same
+kernel, a short one keeps the run itself negligible."""
+
+
+def warm_extension_rows(config) -> None:
+    """Compile (or load from numba's cache) the kernels of the 24-row state layout that
+    ``config``'s solver uses: one short simulation with the exact coil model and one
+    linearisation of it.
+
+    Parameters
+    ----------
+    config : MachineConfig
+        The configuration whose solver settings (method, sampling) the kernels are for.
+    """
+    from .control import rotor_closed_loop_poles
+    from .simulate import simulate
+
+    exact = config.replace(model={"coils": "exact"})
+    simulate(exact, "fig9_step", duration=WARMUP_DURATION_SAMPLES * exact.simulation.dt)
+    rotor_closed_loop_poles(exact)
+
+
+def start_background_warmup(config) -> subprocess.Popen:
+    """Start ``python -m ambrotor.warmup`` on ``config`` (:func:`warm_extension_rows` in a
+    second process, sharing numba's cache through the environment it inherits).
+
+    Parameters
+    ----------
+    config : MachineConfig
+
+    Returns
+    -------
+    subprocess.Popen
+        The process (its output discarded); pass it to :func:`finish_warmup`.
+    """
+    from .config import dump_config
+
+    proc = subprocess.Popen([sys.executable, "-m", "ambrotor.warmup"], stdin=subprocess.PIPE,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        proc.stdin.write(dump_config(config).encode("utf-8"))
+        proc.stdin.close()
+    except OSError:  # the process died at start: nothing to hand over, nothing to wait for
+        pass
+    return proc
+
+
+def finish_warmup(proc: subprocess.Popen, timeout: float = 5.0) -> int | None:
+    """Wait up to ``timeout`` seconds for a warm-up process, then stop it.
+
+    Stopping it early loses nothing already cached (numba replaces cache files whole).
+
+    Returns
+    -------
+    int or None
+        Its exit status, or None if it had to be stopped.
+    """
+    try:
+        return proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+        return None
+
+
+def main() -> int:
+    """Entry point of the second process: a configuration (TOML) on standard input."""
+    from .config import parse_config, tomllib
+
+    warm_extension_rows(parse_config(tomllib.loads(sys.stdin.read()), source="warm-up"))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
