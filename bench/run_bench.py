@@ -564,18 +564,40 @@ def bench_batch(cfg, quick, log, sampled):
 
     simulate_batch(cfg, batch_cases(64), solver=solver)  # warm-up (cache load, threads)
     t_pack, times_pack, packed = median_time(lambda: pack_cases(cfg, cases), 3)
-    t_b, times_b, br = median_time(lambda: simulate_batch(cfg, cases, solver=solver), 3)
     P, Y, S = packed.p, packed.y0, packed.spec
     t_raw, times_raw, out = median_time(lambda: simulate_arrays(P, Y, S, solver), 3)
+    # Ours (simulate_batch) is timed right before and after every repeat of a baseline:
+    # this VM's speed drifts over minutes, and each ratio then compares times taken under
+    # the same conditions (the median of the per-repeat ratios is the speedup).
+    ours_times, last = [], {}
+
+    def ours():
+        t0 = time.perf_counter()
+        last["result"] = simulate_batch(cfg, cases, solver=solver)
+        ours_times.append(time.perf_counter() - t0)
+
+    def bracketed(baseline, scale=1.0):
+        """Times of 3 repeats of ``baseline`` (x ``scale``) and their ratios to the mean of
+        our two times around each."""
+        times, ratios = [], []
+        for _ in range(3):
+            t0 = time.perf_counter()
+            baseline()
+            times.append(time.perf_counter() - t0)
+            ours()
+            ratios.append(times[-1] * scale / (0.5 * (ours_times[-2] + ours_times[-1])))
+        return times, ratios
+
+    ours()
+    br = last["result"]
     same = all(np.array_equal(np.asarray(br.indices[name], dtype=float), out[j],
                               equal_nan=True) for j, name in enumerate(metrics.INDEX_NAMES))
-    res.update(ours_s=t_b, ours_times_s=times_b, ours_runs_per_s=N / t_b,
-               pack_s=t_pack, pack_times_s=times_pack, batch_wall_time_s_reported=br.wall_time_s,
+    res.update(pack_s=t_pack, pack_times_s=times_pack, batch_wall_time_s_reported=br.wall_time_s,
                raw_s=t_raw, raw_times_s=times_raw, raw_runs_per_s=N / t_raw,
                batch_and_raw_indices_identical=bool(same),
                ours_all_stable=bool(np.all(br.indices["stable"])),
                ours_touchdowns=int(np.sum(br.indices["touchdown_axis"] >= 0)))
-    log(f"    ours: simulate_batch N={N} {t_b:.3f} s (packing {t_pack:.3f} s), "
+    log(f"    ours: simulate_batch N={N} {ours_times[0]:.3f} s (packing {t_pack:.3f} s), "
         f"simulate_arrays {t_raw:.3f} s; all stable: {res['ours_all_stable']}, "
         f"indices identical: {same}  [load {load1()}]")
 
@@ -588,16 +610,19 @@ def bench_batch(cfg, quick, log, sampled):
     np_steps = 300 if quick else n_steps
     Pn, Yn = P.T.copy(), Y.T.copy()  # (N, N_PARAMS), (N, 16)
     baselines.rk4_numpy(Yn[:16], Pn[:16], 2, DT, sampled=sampled)  # warm-up
-    t_np, times_np, _ = median_time(
-        lambda: baselines.rk4_numpy(Yn, Pn, np_steps, DT, sampled=sampled), 3)
+    times_np, ratios_np = bracketed(
+        lambda: baselines.rk4_numpy(Yn, Pn, np_steps, DT, sampled=sampled), n_steps / np_steps)
+    t_np = float(np.median(times_np))
     t_np_full = t_np * n_steps / np_steps
     y_np = baselines.rk4_numpy(Yn[cols], Pn[cols], n_steps, DT, sampled=sampled)
     d_np, d_np_zero = rel_diff_runs(y_np, y_ours)
     res.update(numpy_timed_steps=np_steps, numpy_s_measured=t_np, numpy_times_s=times_np,
                numpy_s=t_np_full, numpy_runs_per_s=N / t_np_full,
-               numpy_speedup=t_np_full / t_b, numpy_speedup_raw=t_np_full / t_raw,
+               numpy_speedup=float(np.median(ratios_np)), numpy_speedup_per_repeat=ratios_np,
+               numpy_speedup_raw=t_np_full / t_raw,
                numpy_max_rel_diff=d_np, numpy_max_abs_diff_noise_states=d_np_zero)
     log(f"    numpy: {np_steps} steps in {t_np:.3f} s -> {t_np_full:.2f} s for {n_steps}; "
+        f"ratios to ours around it {', '.join(f'{r:.1f}' for r in ratios_np)}; "
         f"final states vs ours: max rel diff {d_np:.2e}  [load {load1()}]")
 
     res["jax"] = None
@@ -608,19 +633,27 @@ def bench_batch(cfg, quick, log, sampled):
         t0 = time.perf_counter()
         f(Yn, Pn)  # compile for this shape, excluded from the timing
         t_compile = time.perf_counter() - t0
-        t_jax, times_jax, y_jax_all = median_time(lambda: f(Yn, Pn), 3)
-        d_jax, d_jax_zero = rel_diff_runs(y_jax_all[cols], y_ours)
+        jax_out = {}
+        times_jax, ratios_jax = bracketed(lambda: jax_out.update(y=f(Yn, Pn)))
+        t_jax = float(np.median(times_jax))
+        d_jax, d_jax_zero = rel_diff_runs(jax_out["y"][cols], y_ours)
         res["jax"] = {"version": jax.__version__, "devices": [str(d) for d in jax.devices()],
                       "compile_plus_first_run_s": t_compile}
         res.update(jax_s=t_jax, jax_times_s=times_jax, jax_runs_per_s=N / t_jax,
-                   jax_speedup=t_jax / t_b, jax_speedup_raw=t_jax / t_raw,
+                   jax_speedup=float(np.median(ratios_jax)), jax_speedup_per_repeat=ratios_jax,
+                   jax_speedup_raw=t_jax / t_raw,
                    jax_max_rel_diff=d_jax, jax_max_abs_diff_noise_states=d_jax_zero)
-        log(f"    jax: {t_jax:.3f} s; final states vs ours: max rel diff {d_jax:.2e}  "
-            f"[load {load1()}]")
+        log(f"    jax: {t_jax:.3f} s; ratios to ours around it "
+            f"{', '.join(f'{r:.1f}' for r in ratios_jax)}; final states vs ours: max rel "
+            f"diff {d_jax:.2e}  [load {load1()}]")
     else:
         res.update(jax_s=None, jax_runs_per_s=None, jax_speedup=None, jax_speedup_raw=None,
                    jax_max_rel_diff=None)
         log("    jax: not importable, skipped (pip install jax)")
+    t_b = float(np.median(ours_times))
+    res.update(ours_s=t_b, ours_times_s=ours_times, ours_runs_per_s=N / t_b)
+    log(f"    ours: simulate_batch median of {len(ours_times)} ({t_b:.3f} s): "
+        f"{N / t_b:.0f} runs/s")
     res["checked_runs"] = int(len(cols))
     res["load_end"] = load1()
     return res
