@@ -7,11 +7,13 @@ import subprocess
 import sys
 
 from ambrotor import integrate, warmup
+from ambrotor.models import rotor
 
 
-def test_warm_extension_rows_compiles_the_24_row_single_run_kernel(l75):
-    warmup.warm_extension_rows(l75)
+def test_warm_late_kernels_compiles_the_24_row_kernel_and_both_linearisations(l75):
+    warmup.warm_late_kernels(l75)
     assert integrate._rk4_columns_ext.signatures, "the 24-row RK4 kernel is ready in-process"
+    assert rotor._plant_2d_base.signatures and rotor._plant_2d_ext.signatures, "linearisations"
 
 
 def test_the_background_process_exits_cleanly_on_a_configuration(l75):
@@ -32,3 +34,9 @@ def test_finish_warmup_stops_a_process_that_outlasts_the_timeout():
     proc = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"])
     assert warmup.finish_warmup(proc, timeout=0.2) is None
     assert proc.poll() is not None, "stopped, not left running"
+
+
+def test_with_one_cpu_no_second_process_is_started(l75, monkeypatch):
+    monkeypatch.setattr(warmup, "available_cpus", lambda: 1)
+    assert warmup.start_background_warmup(l75) is None
+    assert warmup.finish_warmup(None) is None

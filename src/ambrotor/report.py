@@ -151,24 +151,6 @@ def compute_report(config, progress=None) -> ReportData:
         "Bearing with state feedback (cf. Fig. 7)")
     tick("design")
 
-    # --- rotor closed-loop poles, both torque signs -----------------------------------
-    p_ref, _, _ = pack_run(config, Scenario("initial", amplitude=0.0), gains=design.gains)
-    rotor_poles = {}
-    for variant, sign in VARIANT_TORQUE_SIGN.items():
-        pv = p_ref.copy()
-        pv[P_TORQUE_SIGN] = sign
-        rotor_poles[variant] = np.sort_complex(np.linalg.eigvals(closed_loop_matrix(pv)))
-    rotor_linear_step = _rotor_linear_step(p_ref)
-    p0 = p_ref.copy()
-    p0[3] = 0.0
-    rotor_poles_rest = np.sort_complex(np.linalg.eigvals(closed_loop_matrix(p0)))
-    figures["rotor_poles"] = plots.plot_rotor_poles(
-        [(f"{config.rotor.speed_rpm:g} rpm, consistent sign", rotor_poles["consistent"]),
-         (f"{config.rotor.speed_rpm:g} rpm, printed sign", rotor_poles["paper_torque_sign"]),
-         ("0 rpm, consistent sign", rotor_poles_rest)],
-        "Closed-loop poles of the 16-state rotor")
-    tick("rotor poles")
-
     # --- the paper's five cases -------------------------------------------------------
     runs = {}
     for name, scen in BUILTIN_SCENARIOS.items():
@@ -189,6 +171,27 @@ def compute_report(config, progress=None) -> ReportData:
     sudden = simulate(config, BUILTIN_SCENARIOS["fig11_unbalance"].with_(start="rest"))
     initial = simulate(config, Scenario("initial", "xc", 1e-4))
     tick("variants")
+
+    # --- rotor closed-loop poles, both torque signs -----------------------------------
+    # (computed after the time-domain cases, which compile the single-run kernel: the
+    # linearisation's kernels are then already compiled by the CLI's second process,
+    # see ambrotor.warmup; the page's order does not depend on this one)
+    p_ref, _, _ = pack_run(config, Scenario("initial", amplitude=0.0), gains=design.gains)
+    rotor_poles = {}
+    for variant, sign in VARIANT_TORQUE_SIGN.items():
+        pv = p_ref.copy()
+        pv[P_TORQUE_SIGN] = sign
+        rotor_poles[variant] = np.sort_complex(np.linalg.eigvals(closed_loop_matrix(pv)))
+    rotor_linear_step = _rotor_linear_step(p_ref)
+    p0 = p_ref.copy()
+    p0[3] = 0.0
+    rotor_poles_rest = np.sort_complex(np.linalg.eigvals(closed_loop_matrix(p0)))
+    figures["rotor_poles"] = plots.plot_rotor_poles(
+        [(f"{config.rotor.speed_rpm:g} rpm, consistent sign", rotor_poles["consistent"]),
+         (f"{config.rotor.speed_rpm:g} rpm, printed sign", rotor_poles["paper_torque_sign"]),
+         ("0 rpm, consistent sign", rotor_poles_rest)],
+        "Closed-loop poles of the 16-state rotor")
+    tick("rotor poles")
 
     # --- 1-DOF models: eq. 11 against eq. 12 ------------------------------------------
     t_e, y_e = simulate_bearing(config, exact=True, step=1e-4)

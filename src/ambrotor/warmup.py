@@ -3,29 +3,32 @@
 numba compiles a kernel at its first call, on the calling core, and keeps it in its disk
 cache. ``ambrotor report`` with an empty cache spends most of its first run compiling, one
 kernel after another (measured: about 19 s for each single-run RK4 kernel, 25 s for the
-batch kernel, on the 2-core machine of bench/), while the other core idles. The kernels of
-the 24-row state layout (exact coil model, PID derivative filter) are called only late in
-the report; :func:`start_background_warmup` compiles them in a second process meanwhile,
-and the report then loads them from the cache. Where they are cached already, the second
-process only loads them (a second or two on the other core).
+batch kernel, 5 s for the linearisation, on the 2-core machine of bench/), while the other
+core idles. :func:`start_background_warmup` compiles, in a second process, what the report
+needs after its first single runs: the linearisation, then the kernels of the 24-row state
+layout (exact coil model, PID derivative filter); the report then loads them from the
+cache. Where they are cached already, the second process only loads them (a second or two
+on the other core).
 """
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
-__all__ = ["warm_extension_rows", "start_background_warmup", "finish_warmup"]
+__all__ = ["warm_late_kernels", "start_background_warmup", "finish_warmup", "available_cpus"]
 
 WARMUP_DURATION_SAMPLES = 10
 """Length of the warm-up simulation, in controller samples: any length compiles the same
 kernel, a short one keeps the run itself negligible."""
 
 
-def warm_extension_rows(config) -> None:
-    """Compile (or load from numba's cache) the kernels of the 24-row state layout that
-    ``config``'s solver uses: one short simulation with the exact coil model and one
-    linearisation of it.
+def warm_late_kernels(config) -> None:
+    """Compile (or load from numba's cache) the kernels ``ambrotor report`` needs after its
+    first single runs: the linearisation of ``config`` (16 rows unless it uses the
+    extension), then, for the exact coil model, one short simulation with ``config``'s
+    solver settings and one linearisation (24 rows).
 
     Parameters
     ----------
@@ -35,13 +38,22 @@ def warm_extension_rows(config) -> None:
     from .control import rotor_closed_loop_poles
     from .simulate import simulate
 
+    rotor_closed_loop_poles(config)
     exact = config.replace(model={"coils": "exact"})
     simulate(exact, "fig9_step", duration=WARMUP_DURATION_SAMPLES * exact.simulation.dt)
     rotor_closed_loop_poles(exact)
 
 
-def start_background_warmup(config) -> subprocess.Popen:
-    """Start ``python -m ambrotor.warmup`` on ``config`` (:func:`warm_extension_rows` in a
+def available_cpus() -> int:
+    """CPUs this process may run on (its affinity where the system tells it)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # pragma: no cover - not on Linux
+        return os.cpu_count() or 1
+
+
+def start_background_warmup(config) -> subprocess.Popen | None:
+    """Start ``python -m ambrotor.warmup`` on ``config`` (:func:`warm_late_kernels` in a
     second process, sharing numba's cache through the environment it inherits).
 
     Parameters
@@ -50,11 +62,14 @@ def start_background_warmup(config) -> subprocess.Popen:
 
     Returns
     -------
-    subprocess.Popen
-        The process (its output discarded); pass it to :func:`finish_warmup`.
+    subprocess.Popen or None
+        The process (its output discarded), to pass to :func:`finish_warmup`; None with a
+        single CPU, where a second process would only compete with the first.
     """
     from .config import dump_config
 
+    if available_cpus() < 2:
+        return None
     proc = subprocess.Popen([sys.executable, "-m", "ambrotor.warmup"], stdin=subprocess.PIPE,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
@@ -65,7 +80,7 @@ def start_background_warmup(config) -> subprocess.Popen:
     return proc
 
 
-def finish_warmup(proc: subprocess.Popen, timeout: float = 5.0) -> int | None:
+def finish_warmup(proc: subprocess.Popen | None, timeout: float = 5.0) -> int | None:
     """Wait up to ``timeout`` seconds for a warm-up process, then stop it.
 
     Stopping it early loses nothing already cached (numba replaces cache files whole).
@@ -73,8 +88,10 @@ def finish_warmup(proc: subprocess.Popen, timeout: float = 5.0) -> int | None:
     Returns
     -------
     int or None
-        Its exit status, or None if it had to be stopped.
+        Its exit status; None if it had to be stopped or none was started.
     """
+    if proc is None:
+        return None
     try:
         return proc.wait(timeout=timeout)
     except subprocess.TimeoutExpired:
@@ -87,7 +104,7 @@ def main() -> int:
     """Entry point of the second process: a configuration (TOML) on standard input."""
     from .config import parse_config, tomllib
 
-    warm_extension_rows(parse_config(tomllib.loads(sys.stdin.read()), source="warm-up"))
+    warm_late_kernels(parse_config(tomllib.loads(sys.stdin.read()), source="warm-up"))
     return 0
 
 
