@@ -57,13 +57,15 @@ from .models.rotor import (
 
 __all__ = ["rk4_block", "dopri5_run", "run_batch", "BLOCK"]
 
-BLOCK = 32
+BLOCK = 24
 """Runs integrated together in one block of the batch: a compile-time constant, so the
-loops over its runs get constant strides and vectorise (32 fills four AVX-512 registers per
-quantity). Measured on the 2-core AVX-512 machine (one thread, alternating in one process):
-32 runs take 8-13 % less time per run-step than 16; 64 take 40 % more (the block's
-parameters, 100 rows, no longer fit the 48 KiB L1 cache). A batch of up to 32 runs is one
-block, on one core, and its padding (copies of its last run) grows with the block."""
+loops over its runs get constant strides and vectorise (24 fills three AVX-512 registers
+per quantity). Measured on the 2-core AVX-512 machine (one thread, variants alternating in
+one process, indices bit-identical): per run and step, 24 runs take 12-13 % less time than
+32 with the sampled controller and 8 % less with continuous control; 16 take 12 % more
+than 32, 8 2.7x as much, 40 and 48 4-9 % more, 64 40 % more (the block's parameters, 105
+rows, no longer fit the 48 KiB L1 cache). A batch of up to 24 runs is one block, on one
+core, and its padding (copies of its last run) grows with the block."""
 
 # Dormand-Prince 5(4) tableau (Hairer, Norsett & Wanner, Solving ODEs I, table 5.2).
 DOPRI5_C = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
