@@ -578,8 +578,9 @@ def bench_batch(cfg, quick, log, sampled):
 
     def bracketed(baseline, scale=1.0):
         """Times of 3 repeats of ``baseline`` (x ``scale``) and their ratios to the mean of
-        our two times around each."""
+        our two times around each (ours is timed once more first, right before)."""
         times, ratios = [], []
+        ours()
         for _ in range(3):
             t0 = time.perf_counter()
             baseline()
@@ -647,8 +648,8 @@ def bench_batch(cfg, quick, log, sampled):
             f"{', '.join(f'{r:.1f}' for r in ratios_jax)}; final states vs ours: max rel "
             f"diff {d_jax:.2e}  [load {load1()}]")
     else:
-        res.update(jax_s=None, jax_runs_per_s=None, jax_speedup=None, jax_speedup_raw=None,
-                   jax_max_rel_diff=None)
+        res.update(jax_s=None, jax_times_s=None, jax_runs_per_s=None, jax_speedup=None,
+                   jax_speedup_per_repeat=None, jax_speedup_raw=None, jax_max_rel_diff=None)
         log("    jax: not importable, skipped (pip install jax)")
     t_b = float(np.median(ours_times))
     res.update(ours_s=t_b, ours_times_s=ours_times, ours_runs_per_s=N / t_b)
@@ -1017,8 +1018,9 @@ def main(argv=None):
         "headline; the baselines hold the voltage too), then continuous control")
     print_table(log, ("method", "time", "runs/s", "t / t_ours", "load"), rows,
                 (46, 11, 10, 12, 8))
-    log("  t / t_ours: time over our simulate_batch time (the speedup of ours for the "
-        "baselines)")
+    log("  t / t_ours: for the baselines, the median over their 3 repeats of each repeat's "
+        "time over the mean of our two simulate_batch calls around it (the speedup of ours; "
+        "not the ratio of the median times shown); for our rows, time over our median")
     log(f"  one thread, per run and step (sampled): block kernel "
         f"{vec['ns_per_run_step_block']:.1f} ns, single-run kernel "
         f"{vec['ns_per_run_step_single']:.1f} ns ({vec['block_gain']:.2f}x)")

@@ -1,21 +1,42 @@
-"""The background warm-up of ``ambrotor report`` (ambrotor.warmup): it compiles the
-24-row kernels, hands them over through numba's cache, and never holds the report up."""
+"""The background warm-up of ``ambrotor report`` (ambrotor.warmup): the second process
+compiles or loads the kernels the report needs last, exits cleanly, fails alone on a bad
+configuration, and is stopped when it outlasts the report."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
 
+import pytest
+
+from ambrotor import warmup
+from ambrotor.config import dump_config
+
+# Run in a fresh interpreter: in the test session other tests have compiled these kernels
+# already, so only a new process shows what warm_late_kernels itself makes ready.
+FRESH_PROCESS_CHECK = """
+import sys
+from ambrotor.config import tomllib
 from ambrotor import integrate, warmup
+from ambrotor.config import parse_config
 from ambrotor.models import rotor
+assert not integrate._rk4_columns_ext.signatures and not rotor._plant_2d_base.signatures
+warmup.warm_late_kernels(parse_config(tomllib.loads(sys.stdin.read())))
+print(bool(integrate._rk4_columns_ext.signatures), bool(rotor._plant_2d_base.signatures),
+      bool(rotor._plant_2d_ext.signatures), bool(integrate._rk4_columns_base.signatures))
+"""
 
 
-def test_warm_late_kernels_compiles_the_24_row_kernel_and_both_linearisations(l75):
-    warmup.warm_late_kernels(l75)
-    assert integrate._rk4_columns_ext.signatures, "the 24-row RK4 kernel is ready in-process"
-    assert rotor._plant_2d_base.signatures and rotor._plant_2d_ext.signatures, "linearisations"
+def test_warm_late_kernels_readies_the_24_row_kernel_and_both_linearisations(l75):
+    done = subprocess.run([sys.executable, "-c", FRESH_PROCESS_CHECK], capture_output=True,
+                          input=dump_config(l75).encode(), timeout=600)
+    assert done.returncode == 0, done.stderr.decode()[-2000:]
+    ext_rk4, lin16, lin24, base_rk4 = done.stdout.decode().split()
+    assert (ext_rk4, lin16, lin24) == ("True", "True", "True")
+    assert base_rk4 == "False", "the 16-row single-run kernel is left to the report itself"
 
 
+@pytest.mark.skipif(warmup.available_cpus() < 2, reason="no second process with one CPU")
 def test_the_background_process_exits_cleanly_on_a_configuration(l75):
     proc = warmup.start_background_warmup(l75)
     # generous: with an empty cache the second process compiles (about 30 s here)
@@ -27,7 +48,7 @@ def test_a_bad_configuration_fails_the_second_process_only():
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     _, err = proc.communicate(b"rotor = 'not a table'", timeout=120)
     assert proc.returncode != 0
-    assert b"rotor" in err
+    assert b"ConfigError: rotor = 'not a table'" in err
 
 
 def test_finish_warmup_stops_a_process_that_outlasts_the_timeout():
@@ -40,3 +61,9 @@ def test_with_one_cpu_no_second_process_is_started(l75, monkeypatch):
     monkeypatch.setattr(warmup, "available_cpus", lambda: 1)
     assert warmup.start_background_warmup(l75) is None
     assert warmup.finish_warmup(None) is None
+
+
+def test_a_second_process_that_cannot_start_leaves_the_report_without_it(l75, monkeypatch):
+    monkeypatch.setattr(warmup, "available_cpus", lambda: 2)
+    monkeypatch.setattr(sys, "executable", "/nonexistent/python")
+    assert warmup.start_background_warmup(l75) is None

@@ -192,19 +192,21 @@ def cmd_report(args) -> int:
     from .warmup import finish_warmup, start_background_warmup
 
     config = _load(args)
-    _warn_unstable(design_controller(config))
     # the kernels the report needs last compile on the other core meanwhile (ambrotor.warmup)
     warmup = start_background_warmup(config)
-    bar = tqdm(total=10, desc="report", unit="step", file=sys.stderr, disable=None)
-
-    def progress(label, done, total):
-        bar.set_postfix_str(label)
-        bar.update(done - bar.n)
-
     try:
-        path = write_report(config, args.out, progress=progress)
+        _warn_unstable(design_controller(config))
+        bar = tqdm(total=10, desc="report", unit="step", file=sys.stderr, disable=None)
+
+        def progress(label, done, total):
+            bar.set_postfix_str(label)
+            bar.update(done - bar.n)
+
+        try:
+            path = write_report(config, args.out, progress=progress)
+        finally:
+            bar.close()
     finally:
-        bar.close()
         finish_warmup(warmup)
     print(f"report written to {path}")
     return 0

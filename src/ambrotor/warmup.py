@@ -2,13 +2,14 @@
 
 numba compiles a kernel at its first call, on the calling core, and keeps it in its disk
 cache. ``ambrotor report`` with an empty cache spends most of its first run compiling, one
-kernel after another (measured: about 19 s for each single-run RK4 kernel, 25 s for the
-batch kernel, 5 s for the linearisation, on the 2-core machine of bench/), while the other
-core idles. :func:`start_background_warmup` compiles, in a second process, what the report
+kernel after another (measured on the 2-core machine of bench/: 17-19 s for each single-run
+RK4 kernel, 19-25 s for the batch kernel, about 5 s for the linearisation), while the
+other core idles. :func:`start_background_warmup` compiles, in a second process, what the report
 needs after its first single runs: the linearisation, then the kernels of the 24-row state
 layout (exact coil model, PID derivative filter); the report then loads them from the
 cache. Where they are cached already, the second process only loads them (a second or two
-on the other core).
+on the other core). For a configuration that itself uses the 24-row layout (exact coils or
+the PID), this repeats what the report compiles first: no harm, less gain.
 """
 
 from __future__ import annotations
@@ -19,9 +20,9 @@ import sys
 
 __all__ = ["warm_late_kernels", "start_background_warmup", "finish_warmup", "available_cpus"]
 
-WARMUP_DURATION_SAMPLES = 10
-"""Length of the warm-up simulation, in controller samples: any length compiles the same
-kernel, a short one keeps the run itself negligible."""
+WARMUP_STEPS = 10
+"""Length of the warm-up simulation, in steps of ``simulation.dt``: any length compiles the
+same kernel, a short one keeps the run itself negligible."""
 
 
 def warm_late_kernels(config) -> None:
@@ -40,7 +41,7 @@ def warm_late_kernels(config) -> None:
 
     rotor_closed_loop_poles(config)
     exact = config.replace(model={"coils": "exact"})
-    simulate(exact, "fig9_step", duration=WARMUP_DURATION_SAMPLES * exact.simulation.dt)
+    simulate(exact, "fig9_step", duration=WARMUP_STEPS * exact.simulation.dt)
     rotor_closed_loop_poles(exact)
 
 
@@ -64,14 +65,27 @@ def start_background_warmup(config) -> subprocess.Popen | None:
     -------
     subprocess.Popen or None
         The process (its output discarded), to pass to :func:`finish_warmup`; None with a
-        single CPU, where a second process would only compete with the first.
+        single CPU, where a second process would only compete with the first, or when it
+        cannot be started (the warm-up is an optimisation: the report goes on without it).
     """
+    from pathlib import Path
+
     from .config import dump_config
 
     if available_cpus() < 2:
         return None
-    proc = subprocess.Popen([sys.executable, "-m", "ambrotor.warmup"], stdin=subprocess.PIPE,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    # the child imports this very package (not whatever its own sys.path would find): the
+    # same source files, hence the same numba cache entries
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(
+        [str(Path(__file__).resolve().parent.parent)]
+        + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "ambrotor.warmup"],
+                                stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                                stderr=subprocess.DEVNULL, env=env)
+    except OSError:
+        return None
     try:
         proc.stdin.write(dump_config(config).encode("utf-8"))
         proc.stdin.close()
@@ -95,8 +109,12 @@ def finish_warmup(proc: subprocess.Popen | None, timeout: float = 5.0) -> int | 
     try:
         return proc.wait(timeout=timeout)
     except subprocess.TimeoutExpired:
-        proc.kill()
-        proc.wait()
+        proc.terminate()
+        try:
+            proc.wait(timeout=1.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
         return None
 
 
