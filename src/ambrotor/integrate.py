@@ -64,7 +64,8 @@ per quantity). Measured on the 2-core AVX-512 machine (one thread, variants alte
 one process, indices bit-identical): per run and step, 24 runs take 12-13 % less time than
 32 with the sampled controller and 8 % less with continuous control; 16 take 12 % more
 than 32, 8 2.7x as much, 40 and 48 4-9 % more, 64 40 % more (the block's parameters, 105
-rows, no longer fit the 48 KiB L1 cache). A batch of up to 24 runs is one block, on one
+rows, no longer fit the 48 KiB L1 cache). With the 24-row state layout (exact coils) 24
+is best too: 16 and 32 take 17 % and 19 % more. A batch of up to 24 runs is one block, on one
 core, and its padding (copies of its last run) grows with the block."""
 
 # Dormand-Prince 5(4) tableau (Hairer, Norsett & Wanner, Solving ODEs I, table 5.2).
