@@ -16,9 +16,8 @@ from ambrotor.config import dump_config
 # already, so only a new process shows what warm_late_kernels itself makes ready.
 FRESH_PROCESS_CHECK = """
 import sys
-from ambrotor.config import tomllib
 from ambrotor import integrate, warmup
-from ambrotor.config import parse_config
+from ambrotor.config import parse_config, tomllib
 from ambrotor.models import rotor
 assert not integrate._rk4_columns_ext.signatures and not rotor._plant_2d_base.signatures
 warmup.warm_late_kernels(parse_config(tomllib.loads(sys.stdin.read())))

@@ -24,7 +24,9 @@ import numpy as np
 from .config import dump_config
 from .control import design_controller, dominant_poles
 from .linear import closed_loop_matrix, static_equilibrium
-from .models.layout import S_VXC, S_VYC, S_XC, S_YC, VARIANT_TORQUE_SIGN, P_TORQUE_SIGN
+from .models.layout import (
+    P_OMEGA, P_TORQUE_SIGN, S_VXC, S_VYC, S_XC, S_YC, VARIANT_TORQUE_SIGN,
+)
 from .scenarios import BUILTIN_SCENARIOS, Scenario, pack_run
 from .search import stability_limit
 from .simulate import simulate, simulate_bearing
@@ -184,7 +186,7 @@ def compute_report(config, progress=None) -> ReportData:
         rotor_poles[variant] = np.sort_complex(np.linalg.eigvals(closed_loop_matrix(pv)))
     rotor_linear_step = _rotor_linear_step(p_ref)
     p0 = p_ref.copy()
-    p0[3] = 0.0
+    p0[P_OMEGA] = 0.0
     rotor_poles_rest = np.sort_complex(np.linalg.eigvals(closed_loop_matrix(p0)))
     figures["rotor_poles"] = plots.plot_rotor_poles(
         [(f"{config.rotor.speed_rpm:g} rpm, consistent sign", rotor_poles["consistent"]),
