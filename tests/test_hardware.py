@@ -64,6 +64,37 @@ def test_current_limit_holds_the_control_current(l75):
     assert 0.0 <= over[1] < 0.01 and over[1] < over[0] < 0.2
 
 
+
+def test_current_rate_at_the_limit_is_held_only_outward(l75):
+    """At |i| >= i_max the rate of a control current is 0 where it would grow |i| and
+    unchanged where it shrinks |i|, for both signs of the current (the plant, directly)."""
+    from ambrotor.models.layout import P_I_MAX
+    from ambrotor.models.rotor import plant_rhs
+    from ambrotor.scenarios import pack_run
+
+    cfg = l75.replace(amplifier={"voltage_limit": 1e9, "current_limit": 0.25})
+    free_cfg = l75.replace(amplifier={"voltage_limit": 1e9})
+    p, y0, _ = pack_run(cfg, Scenario("step", "xc", 1e-5))
+    p_free, _, _ = pack_run(free_cfg, Scenario("step", "xc", 1e-5))
+    i_max = p[P_I_MAX]
+    assert 0.0 < i_max < math.inf
+    # columns: current at +i_max (1.5 i_max) and -i_max, voltage pushing up and down
+    i = np.array([i_max, 1.5 * i_max, -i_max, -1.5 * i_max] * 2)
+    u_sign = np.repeat([1.0, -1.0], 4)
+    m = i.size
+    y = np.tile(y0[:, None], (1, m))
+    y[S_I1] = i
+    u = np.zeros((4, m))
+    u[0] = u_sign * 50.0  # V, far beyond the resistive drop R*i
+    dy, dy_free = np.empty_like(y), np.empty_like(y)
+    plant_rhs(0.0, y, u, np.tile(p[:, None], (1, m)), dy)
+    plant_rhs(0.0, y, u, np.tile(p_free[:, None], (1, m)), dy_free)
+    rate, free = dy[S_I1], dy_free[S_I1]
+    assert np.all(free * u_sign > 0)  # the drive sets the sign of the free rate
+    outward = np.sign(i) == u_sign
+    assert np.all(rate[outward] == 0.0)
+    np.testing.assert_array_equal(rate[~outward], free[~outward])
+
 def test_unipolar_coils_change_nothing_while_no_current_reverses(l75):
     cfg = l75.replace(amplifier={"voltage_limit": 1e9, "current_limit": 1e9,
                                  "unipolar": True})
