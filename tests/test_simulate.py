@@ -17,8 +17,8 @@ from ambrotor import ScenarioError
 from ambrotor.linear import rotor_linear_analytic
 from ambrotor.metrics import INDEX_NAMES
 from ambrotor.models.layout import (
-    N_STATES, P_ECC, P_OMEGA, P_REF_XC, S_I1, S_I3, S_PH, S_TH, S_VPH, S_VTH, S_VXC, S_VYC, S_WXC,
-    S_WYC, S_XC, S_YC, STATE_NAMES, STATE_UNITS,
+    N_STATES, N_STATES_EXT, P_ECC, P_OMEGA, P_REF_XC, S_I1, S_I3, S_PH, S_TH, S_VPH, S_VTH, S_VXC, S_VYC, S_WXC,
+    S_WYC, S_XC, S_YC, STATE_NAMES, STATE_UNITS, extend_states,
 )
 from ambrotor.results import atomic_write
 from ambrotor.scenarios import BUILTIN_SCENARIOS, Scenario, pack_run
@@ -628,3 +628,21 @@ def test_bad_solver_settings(kwargs, key):
     with pytest.raises(ScenarioError) as info:
         Solver(**kwargs)
     assert key in _one_line(info)
+
+
+@pytest.mark.parametrize("method", ["dopri5", "rk4"])
+def test_a_run_does_not_depend_on_the_layout_its_neighbours_need(l75, method):
+    """A run with the simplified coils gives the same indices alone (16 rows) and beside a
+    run with the exact coil model, whose batch carries the 24-row layout: its unused
+    extension rows stay constant and count for nothing (DOPRI5's error norm included)."""
+    scenario = Scenario("step", "xc", 2e-5)
+    plain = pack_run(l75, scenario, duration=0.05)
+    exact = pack_run(l75.replace(model={"coils": "exact"}), scenario, duration=0.05)
+    p = np.stack([plain[0], exact[0]], axis=1)
+    y0 = extend_states(np.stack([plain[1], exact[1][:N_STATES]], axis=1), p)
+    spec = np.stack([plain[2], exact[2]], axis=1)
+    assert y0.shape[0] == N_STATES_EXT
+    solver = Solver(method=method)
+    alone = simulate_arrays(plain[0][:, None], plain[1][:, None], plain[2][:, None], solver)
+    both = simulate_arrays(p, y0, spec, solver)
+    np.testing.assert_allclose(both[:, 0], alone[:, 0], rtol=1e-12, atol=0)

@@ -48,7 +48,8 @@ from ._jit import JIT, JIT_INLINE, JIT_KERNEL, not_finite
 
 from . import metrics
 from .models.layout import (
-    N_STATES, N_STATES_EXT, P_A, P_B, P_CLEARANCE, P_SENSOR_A, P_SENSOR_B, P_U_MAX, S_PH,
+    N_STATES, N_STATES_EXT, P_A, P_B, P_CLEARANCE, P_COIL_EXACT, P_DERIV_RATE, P_SENSOR_A,
+    P_SENSOR_B, P_U_MAX, S_PH,
     S_TH, S_XC, S_YC, has_extension_rows,
 )
 from .models.rotor import (
@@ -445,6 +446,12 @@ def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec
     for j in range(4):
         u[j] = 0.0
         meas[j] = 0.0
+    # The error norm averages over the rows this run uses: extension rows it does not use
+    # stay constant (no error), and counting them would loosen its tolerance by the share
+    # they have, making its steps depend on the layout its batch neighbours need.
+    n_used = N_STATES
+    if ext:
+        n_used += (4 if p[P_COIL_EXACT] != 0.0 else 0) + (4 if p[P_DERIV_RATE] > 0.0 else 0)
     metrics.init_flat(acc, 1)
     unbalance_phase_flat(0.0, p, phase, 1)
     control_voltages_flat_call(phase, y, p, meas, u, 1, ext)
@@ -481,7 +488,7 @@ def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec
             ynew[j] = y[j] + h * inc
             scale = atol + rtol * max(abs(y[j]), abs(ynew[j]))
             err += (h * e / scale) ** 2
-        err = math.sqrt(err / n_states)
+        err = math.sqrt(err / n_used)
         # A step that ends (finite) past a clearance holds the touchdown: accuracy after it
         # does not matter, and at the singular gap the error estimate overflows, so that the
         # error control would shrink the step for ever.
@@ -605,7 +612,9 @@ def dopri5_run(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u
     steps land on every sample instant, where the held voltage changes. Arguments as
     :func:`rk4_block` (arrays of shape (rows, 1)), plus ``rtol``, ``atol`` (tolerances,
     relative and in state units) and ``stats`` (output: accepted steps, rejected steps,
-    right-hand-side evaluations).
+    right-hand-side evaluations). A step is accepted when the root mean square, over the
+    rows the run uses (layout.active_states), of each row's error estimate divided by
+    ``atol + rtol * |y|`` is at most 1.
     """
     entry = _dopri5_2d_ext if has_extension_rows(y, p) else _dopri5_2d_base
     entry(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats)
