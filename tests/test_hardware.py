@@ -64,7 +64,6 @@ def test_current_limit_holds_the_control_current(l75):
     assert 0.0 <= over[1] < 0.01 and over[1] < over[0] < 0.2
 
 
-
 def test_current_rate_at_the_limit_is_held_only_outward(l75):
     """At |i| >= i_max the rate of a control current is 0 where it would grow |i| and
     unchanged where it shrinks |i|, for both signs of the current (the plant, directly)."""
@@ -78,7 +77,8 @@ def test_current_rate_at_the_limit_is_held_only_outward(l75):
     p_free, _, _ = pack_run(free_cfg, Scenario("step", "xc", 1e-5))
     i_max = p[P_I_MAX]
     assert 0.0 < i_max < math.inf
-    # columns: current at +i_max (1.5 i_max) and -i_max, voltage pushing up and down
+    # eight runs: the current at i_max, 1.5 i_max, -i_max, -1.5 i_max, each driven up
+    # (u > 0) and down (u < 0)
     i = np.array([i_max, 1.5 * i_max, -i_max, -1.5 * i_max] * 2)
     u_sign = np.repeat([1.0, -1.0], 4)
     m = i.size
@@ -94,6 +94,7 @@ def test_current_rate_at_the_limit_is_held_only_outward(l75):
     outward = np.sign(i) == u_sign
     assert np.all(rate[outward] == 0.0)
     np.testing.assert_array_equal(rate[~outward], free[~outward])
+
 
 def test_unipolar_coils_change_nothing_while_no_current_reverses(l75):
     cfg = l75.replace(amplifier={"voltage_limit": 1e9, "current_limit": 1e9,

@@ -17,8 +17,8 @@ from ambrotor import ScenarioError
 from ambrotor.linear import rotor_linear_analytic
 from ambrotor.metrics import INDEX_NAMES
 from ambrotor.models.layout import (
-    N_STATES, N_STATES_EXT, P_ECC, P_OMEGA, P_REF_XC, S_I1, S_I3, S_PH, S_TH, S_VPH, S_VTH, S_VXC, S_VYC, S_WXC,
-    S_WYC, S_XC, S_YC, STATE_NAMES, STATE_UNITS, extend_states,
+    N_STATES, N_STATES_EXT, P_ECC, P_OMEGA, P_REF_XC, S_I1, S_I3, S_PH, S_TH, S_VPH, S_VTH,
+    S_VXC, S_VYC, S_WXC, S_WYC, S_XC, S_YC, STATE_NAMES, STATE_UNITS, extend_states,
 )
 from ambrotor.results import atomic_write
 from ambrotor.scenarios import BUILTIN_SCENARIOS, Scenario, pack_run
