@@ -15,9 +15,10 @@ from ambrotor.capacity import capacity_vs_bias, confirm_load, max_static_load
 from ambrotor.control.design import (
     alternative_designs, design_controller, dominant_poles, rotor_closed_loop_poles,
 )
-from ambrotor.models.layout import S_I1, S_PH, S_TH, S_XC, S_YC
+from ambrotor.models.layout import P_I_MAX, S_I1, S_PH, S_TH, S_XC, S_YC
+from ambrotor.models.rotor import plant_rhs
 from ambrotor.runup import grade_eccentricity, runup
-from ambrotor.scenarios import Scenario
+from ambrotor.scenarios import Scenario, pack_run
 from ambrotor.simulate import simulate
 
 I_ROWS = slice(S_I1, S_I1 + 4)
@@ -67,10 +68,6 @@ def test_current_limit_holds_the_control_current(l75):
 def test_current_rate_at_the_limit_is_held_only_outward(l75):
     """At |i| >= i_max the rate of a control current is 0 where it would grow |i| and
     unchanged where it shrinks |i|, for both signs of the current (the plant, directly)."""
-    from ambrotor.models.layout import P_I_MAX
-    from ambrotor.models.rotor import plant_rhs
-    from ambrotor.scenarios import pack_run
-
     cfg = l75.replace(amplifier={"voltage_limit": 1e9, "current_limit": 0.25})
     free_cfg = l75.replace(amplifier={"voltage_limit": 1e9})
     p, y0, _ = pack_run(cfg, Scenario("step", "xc", 1e-5))

@@ -448,7 +448,9 @@ def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec
         meas[j] = 0.0
     # The error norm averages over the rows this run uses: extension rows it does not use
     # stay constant (no error), and counting them would loosen its tolerance by the share
-    # they have, making its steps depend on the layout its batch neighbours need.
+    # they have, making its steps depend on the layout its batch neighbours need. (The rule
+    # of layout.active_states, counted here: that function builds a list, which a kernel
+    # without the numba runtime cannot.)
     n_used = N_STATES
     if ext:
         n_used += (4 if p[P_COIL_EXACT] != 0.0 else 0) + (4 if p[P_DERIV_RATE] > 0.0 else 0)
