@@ -14,6 +14,7 @@ from scipy.io import loadmat
 from scipy.linalg import expm
 
 from ambrotor import ScenarioError
+from ambrotor.integrate import BLOCK, _empty_aligned, _rk4_work
 from ambrotor.linear import rotor_linear_analytic
 from ambrotor.metrics import INDEX_NAMES
 from ambrotor.models.layout import (
@@ -195,6 +196,11 @@ def test_sampled_control_converges_to_continuous_with_order_one(l75):
     peak = np.abs(ref).max()
     assert errs[0] < 0.05 * peak
     assert 1.8 < errs[0] / errs[1] < 2.2 and 1.8 < errs[1] / errs[2] < 2.2
+
+
+@njit
+def _empty_aligned_sized(size):
+    return _empty_aligned(size)
 
 
 @njit
@@ -646,3 +652,15 @@ def test_a_run_does_not_depend_on_the_layout_its_neighbours_need(l75, method):
     alone = simulate_arrays(plain[0][:, None], plain[1][:, None], plain[2][:, None], solver)
     both = simulate_arrays(p, y0, spec, solver)
     np.testing.assert_allclose(both[:, 0], alone[:, 0], rtol=1e-12, atol=0)
+
+
+def test_batch_work_arrays_start_on_cache_lines():
+    """The batch kernel's arrays start on 64-byte boundaries (numba's own allocations are
+    only 32-byte aligned, and a 512-bit access to a misaligned row spans two cache lines),
+    and have the sizes asked for."""
+    for size in (1, 7, 24, 384, 2520):
+        arrays = [_empty_aligned_sized(size) for _ in range(8)]
+        assert all(a.shape == (size,) and a.ctypes.data % 64 == 0 for a in arrays)
+    work = _rk4_work(BLOCK, N_STATES)
+    assert all(a.ctypes.data % 64 == 0 for a in work)
+    assert [a.size for a in work[:3]] == [N_STATES * BLOCK] * 3

@@ -397,6 +397,17 @@ def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, 
         acc[:, k] = acck
 
 
+@njit(**JIT_INLINE)
+def _empty_aligned(size):
+    """An empty float array of ``size`` elements starting on a 64-byte boundary (a view of
+    a slightly longer allocation). numba aligns its arrays to 32 bytes only: every
+    512-bit load or store of a block row of an array starting in the middle of a cache
+    line touches two lines, which costs time in every loop of the batch kernel."""
+    buf = np.empty(size + 7)
+    skip = (-(buf.ctypes.data // 8)) % 8  # elements to the next 64-byte boundary
+    return buf[skip:skip + size]
+
+
 @njit(**JIT)
 def _rk4_work(n, ns):
     """Work arrays of :func:`_rk4_core` for a block of ``n`` runs of ``ns`` states: stage
@@ -404,8 +415,9 @@ def _rk4_work(n, ns):
     errors (4n), phases at the start, middle and end of a step (12n), the stage's phases,
     the rotation by half a step (4n), frozen flags (n)."""
     size = ns * n
-    return (np.empty(size), np.empty(size), np.empty(size), np.empty(4 * n), np.empty(4 * n),
-            np.empty(4 * n), np.empty(12 * n), np.empty(4 * n), np.empty(4 * n), np.empty(n))
+    e = _empty_aligned
+    return (e(size), e(size), e(size), e(4 * n), e(4 * n), e(4 * n), e(12 * n), e(4 * n),
+            e(4 * n), e(n))
 
 
 @njit(**JIT_KERNEL)
@@ -667,9 +679,9 @@ def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out
     N = y0.shape[1]
     ns = y0.shape[0]
     n_params = p.shape[0]
-    yb = np.empty(ns * BLOCK)
-    pb = np.empty(n_params * BLOCK)
-    sb = np.empty(metrics.N_SPEC * BLOCK)
+    yb = _empty_aligned(ns * BLOCK)
+    pb = _empty_aligned(n_params * BLOCK)
+    sb = _empty_aligned(metrics.N_SPEC * BLOCK)
     n_here = 0
     for k in range(BLOCK):
         src = min(lo + k, N - 1)
@@ -680,8 +692,8 @@ def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out
         for j in range(metrics.N_SPEC):
             sb[j * BLOCK + k] = spec[j, src]
         n_here = max(n_here, int(math.ceil(spec[metrics.SP_T_END, src] / dt - 1e-9)))
-    acc = np.empty(metrics.N_ACC * BLOCK)
-    ob = np.empty(metrics.N_INDICES * BLOCK)
+    acc = _empty_aligned(metrics.N_ACC * BLOCK)
+    ob = _empty_aligned(metrics.N_INDICES * BLOCK)
     _rk4_block_kernel(yb, pb, sb, acc, min(n_here, n_samples), dt, substeps, sampled, ctl,
                       np.empty((0, ns)), np.empty((0, 4)), _rk4_work(BLOCK, ns), ext)
     metrics.finalize_flat(sb, acc, ob, BLOCK)
