@@ -290,7 +290,7 @@ def _rk4_core(y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y, 
     if not (sampled and delayed):
         # (with a computation delay nothing is computed yet: the amplifier holds the bias)
         control_voltages_flat_call(ph1, y, p, meas, u, n, ext)
-    _update(0.0, dt, y, p, spec, acc, n)
+    _update(0.0, dt, y, p, spec, acc, n, ext)
     _record(0, y, u, p, rec_y, rec_u, n)
     step = 0
     for i in range(n_samples):
@@ -320,7 +320,7 @@ def _rk4_core(y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y, 
         if recording and not sampled:
             control_voltages_flat_call(ph1, y, p, meas, u, n, ext)
         t1 = (i + 1) * dt
-        _update(t1, t1 + dt, y, p, spec, acc, n)
+        _update(t1, t1 + dt, y, p, spec, acc, n, ext)
         _record(i + 1, y, u, p, rec_y, rec_u, n)
         if not _any_active(acc, n):
             break
@@ -469,7 +469,7 @@ def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec
     metrics.init_flat(acc, 1)
     unbalance_phase_flat(0.0, p, phase, 1)
     control_voltages_flat_call(phase, y, p, meas, u, 1, ext)
-    _update(0.0, dt, y, p, spec, acc, 1)
+    _update(0.0, dt, y, p, spec, acc, 1, ext)
     _record(0, y, u, p, rec_y, rec_u, 1)
     t_end = n_samples * dt
     t = 0.0
@@ -555,7 +555,7 @@ def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec
             if not sampled and _recorded(rec_y, n_out):
                 unbalance_phase_flat(n_out * dt, p, phase, 1)
                 control_voltages_flat_call(phase, yout, p, meas, u, 1, ext)
-            _update(n_out * dt, (n_out + 1) * dt, yout, p, spec, acc, 1)
+            _update(n_out * dt, (n_out + 1) * dt, yout, p, spec, acc, 1, ext)
             _record(n_out, yout, u, p, rec_y, rec_u, 1)
             n_out += 1
             crossed = True

@@ -86,13 +86,18 @@ def init_flat(acc, n):
 
 
 @njit(**JIT_INLINE)
-def update_flat(t, t_next, y, p, spec, acc, n):
+def update_flat(t, t_next, y, p, spec, acc, n, ext):
     """Fold the sample at time ``t`` (s) into the accumulators of every active run.
 
     Flattened arrays of block width ``n`` (see :mod:`ambrotor.models.rotor`). ``t_next`` is
     the time of the following sample (used for the settling time). A run whose bearing-axis
     displacement reaches its clearance, whose state is not finite, or whose duration is
-    reached is marked inactive.
+    reached is marked inactive. ``ext``: y has the extension rows (N_STATES_EXT per run);
+    the integrators pass it as a constant, so that the 16-row code does not even mention
+    rows 16-19: the vectorised loop checks at run time that the arrays it stores to do not
+    overlap the ones it reads, and with those rows in its reach, a block whose ``acc`` lay
+    just after its 16-row ``y`` in memory took the scalar loop (a tenth of the update's
+    calls in one profile).
 
     Written without branches (every accumulator is stored, its old value where nothing
     changes): the loop over the runs then vectorises like the right-hand side. With
@@ -146,7 +151,7 @@ def update_flat(t, t_next, y, p, spec, acc, n):
         peak = abs(q) if (live and abs(q) > peak) else peak
         acc[A_PEAK_DISP * n + k] = peak
         imax = max(abs(i1), abs(i2), abs(i3), abs(i4))
-        if y.shape[0] > N_STATES * n:
+        if ext:
             # exact coil model: coil 2 has a current of its own (flat y with extension rows)
             exact = p[P_COIL_EXACT * n + k] != 0.0
             for c in range(4):
@@ -216,7 +221,7 @@ def init(acc):
 def update(t, t_next, y, p, spec, acc):
     """:func:`update_flat` on (rows, M) arrays."""
     update_flat(t, t_next, y.reshape(-1), p.reshape(-1), spec.reshape(-1), acc.reshape(-1),
-                y.shape[1])
+                y.shape[1], y.shape[0] > N_STATES)
 
 
 @njit(**JIT)
