@@ -18,8 +18,11 @@ from ambrotor.integrate import BLOCK, _empty_aligned, _rk4_work
 from ambrotor.linear import rotor_linear_analytic
 from ambrotor.metrics import INDEX_NAMES
 from ambrotor.models.layout import (
-    N_STATES, N_STATES_EXT, P_ECC, P_OMEGA, P_REF_XC, S_I1, S_I3, S_PH, S_TH, S_VPH, S_VTH,
-    S_VXC, S_VYC, S_WXC, S_WYC, S_XC, S_YC, STATE_NAMES, STATE_UNITS, extend_states,
+    N_STATES, N_STATES_EXT, P_ECC, P_KMAT, P_OMEGA, P_REF_XC, S_I1, S_I3, S_PH, S_TH, S_VPH,
+    S_VTH, S_VXC, S_VYC, S_WXC, S_WYC, S_XC, S_YC, STATE_NAMES, STATE_UNITS, extend_states,
+)
+from ambrotor.models.rotor import (
+    control_voltages_flat_call, control_voltages_per_axis_call, per_axis_gains,
 )
 from ambrotor.results import atomic_write
 from ambrotor.scenarios import BUILTIN_SCENARIOS, Scenario, pack_run
@@ -664,3 +667,43 @@ def test_batch_work_arrays_start_on_cache_lines():
     work = _rk4_work(BLOCK, N_STATES)
     assert all(a.ctypes.data % 64 == 0 for a in work)
     assert [a.size for a in work[:3]] == [N_STATES * BLOCK] * 3
+
+
+def test_per_axis_controller_product_gives_the_full_products_voltages(l75_params):
+    """For the paper's per-axis gains the 16-product controller gives the voltages of the
+    full 64-product one; one coupling gain anywhere in the block turns the short form off."""
+    n = 24
+    rng = np.random.default_rng(3)
+    p = np.repeat(l75_params[:, None], n, axis=1)
+    y = np.ascontiguousarray(rng.normal(0.0, 1e-5, (N_STATES, n)))
+    y[S_I1:] = rng.normal(0.0, 0.05, (4, n))
+    phase = np.zeros(4 * n)
+    phase[:n] = 1.0
+    meas = np.zeros(4 * n)
+    full, short = np.empty(4 * n), np.empty(4 * n)
+    flat = np.ascontiguousarray(p).reshape(-1)
+    control_voltages_flat_call(phase, y.reshape(-1), flat, meas, full, n, False)
+    control_voltages_per_axis_call(phase, y.reshape(-1), flat, meas, short, n, False)
+    assert per_axis_gains(flat, n)
+    assert np.abs(full).min() > 0.0
+    np.testing.assert_allclose(short, full, rtol=1e-13, atol=0)
+    p[P_KMAT + 16 * 2 + 5, 7] = 1e-3  # K[2, 5]: yA's voltage reading xB, in run 7
+    assert not per_axis_gains(np.ascontiguousarray(p).reshape(-1), n)
+
+
+def test_an_lqr_run_beside_per_axis_runs_keeps_its_indices(l75):
+    """The short controller product is chosen per block: an LQR run (coupled gains) in a
+    block of per-axis runs gives the indices it gives alone, and so do its neighbours."""
+    lqr = l75.replace(control={"method": "lqr", "gains": None, "overshoot": None,
+                               "settling_time": None, "extra_poles": None})
+    scenario = Scenario("step", "theta", 3e-5)
+    runs = [pack_run(cfg, scenario, duration=0.05) for cfg in (l75, lqr, l75)]
+    p, y0, spec = (np.stack([r[i] for r in runs], axis=1) for i in range(3))
+    assert per_axis_gains(np.ascontiguousarray(p[:, :1]).reshape(-1), 1)
+    assert not per_axis_gains(np.ascontiguousarray(p[:, 1:2]).reshape(-1), 1)
+    solver = Solver(method="rk4", sampled=True)
+    together = simulate_arrays(p, y0, spec, solver)
+    for k in range(3):
+        alone = simulate_arrays(p[:, k:k + 1], y0[:, k:k + 1], spec[:, k:k + 1], solver)
+        np.testing.assert_allclose(together[:, k], alone[:, 0], rtol=1e-12, atol=0)
+    assert not np.allclose(together[:, 0], together[:, 1], rtol=1e-3)

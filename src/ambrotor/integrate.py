@@ -53,7 +53,8 @@ from .models.layout import (
     S_TH, S_XC, S_YC, has_extension_rows,
 )
 from .models.rotor import (
-    control_voltages_flat, control_voltages_flat_call, plant_rhs_flat, unbalance_phase_flat,
+    control_voltages_flat, control_voltages_flat_call, control_voltages_per_axis_call,
+    per_axis_gains, plant_rhs_flat, unbalance_phase_flat,
 )
 
 __all__ = ["rk4_block", "dopri5_run", "run_batch", "BLOCK"]
@@ -185,6 +186,17 @@ def _rotate(phase, rot, out, n):
 
 
 @njit(**JIT_INLINE)
+def _control(per_axis, phase, y, p, meas, u, n, ext):
+    """Control voltages of a block outside the RK4 stages (the sampled controller, the
+    first sample, recording): with the per-axis product where every run of the block has
+    per-axis gains (``per_axis``, :func:`~ambrotor.models.rotor.per_axis_gains`)."""
+    if per_axis:
+        control_voltages_per_axis_call(phase, y, p, meas, u, n, ext)
+    else:
+        control_voltages_flat_call(phase, y, p, meas, u, n, ext)
+
+
+@njit(**JIT_INLINE)
 def _record(i, y, u, p, rec_y, rec_u, n):
     """Store run 0 of the block as sample ``i`` (when recording): its states and the
     voltages the amplifier applies (the commanded ones, limited to +-u_max)."""
@@ -287,9 +299,10 @@ def _rk4_core(y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y, 
     delayed = ctl[C_DELAY] != 0.0
     measuring = ctl[C_NOISE] > 0.0 or ctl[C_LSB] > 0.0
     metrics.init_flat(acc, n)
+    per_axis = per_axis_gains(p, n)
     if not (sampled and delayed):
         # (with a computation delay nothing is computed yet: the amplifier holds the bias)
-        control_voltages_flat_call(ph1, y, p, meas, u, n, ext)
+        _control(per_axis, ph1, y, p, meas, u, n, ext)
     _update(0.0, dt, y, p, spec, acc, n, ext)
     _record(0, y, u, p, rec_y, rec_u, n)
     step = 0
@@ -306,7 +319,7 @@ def _rk4_core(y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y, 
                     u[j] = u_next[j]
             # (without a delay straight into the held voltages: no copy, 3-14 % less time
             # per run and step in the batch, two A/B comparisons)
-            control_voltages_flat_call(ph1, y, p, meas, u_next if delayed else u, n, ext)
+            _control(per_axis, ph1, y, p, meas, u_next if delayed else u, n, ext)
         for k in range(n):
             # 0 for runs that finished or touched down: their state stays frozen, so no
             # NaN of theirs reaches a neighbour.
@@ -318,7 +331,7 @@ def _rk4_core(y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y, 
             _rk4_step(y, p, meas, u, sampled, h, ph, rot, phs, kst, incr, ytmp, frozen, n,
                       ext)
         if recording and not sampled:
-            control_voltages_flat_call(ph1, y, p, meas, u, n, ext)
+            _control(per_axis, ph1, y, p, meas, u, n, ext)
         t1 = (i + 1) * dt
         _update(t1, t1 + dt, y, p, spec, acc, n, ext)
         _record(i + 1, y, u, p, rec_y, rec_u, n)

@@ -64,7 +64,7 @@ from .layout import (
 __all__ = [
     "control_voltages", "plant_rhs", "plant_rhs_phase", "closed_loop_rhs", "local_displacements",
     "unbalance_phase", "control_voltages_flat", "control_voltages_flat_call", "plant_rhs_flat",
-    "unbalance_phase_flat",
+    "unbalance_phase_flat", "control_voltages_per_axis_call", "per_axis_gains",
 ]
 
 
@@ -177,7 +177,7 @@ def _extension_rates(phase, y, p, meas, dy, k, n, dj1, dj2, dj3, dj4):
 
 
 @njit(**JIT_INLINE)
-def _control_lane(phase, y, p, meas, u, k, n, ext):
+def _control_lane(phase, y, p, meas, u, k, n, ext, per_axis):
     """Control voltages of run ``k`` (flattened arrays of block width ``n``).
 
     The controller reads, at each sensor, the local integral, displacement and rate (plus
@@ -186,7 +186,9 @@ def _control_lane(phase, y, p, meas, u, k, n, ext):
     ``ext`` (a compile-time constant): the state has the extension rows; then a run with a
     derivative filter reads the filtered rate (s - z)/tau instead of the sensor's rate, and
     with the exact coil model the control current is (i - j)/2, half the difference of
-    the two coils' currents.
+    the two coils' currents. ``per_axis`` (a constant too): the caller knows that KMAT is
+    the per-axis controller of the paper (each voltage reads its own axis's four signals;
+    see :func:`per_axis_gains`), and the product skips the 48 zero gains.
     """
     a = p[P_SENSOR_A * n + k]
     b = p[P_SENSOR_B * n + k]
@@ -223,6 +225,18 @@ def _control_lane(phase, y, p, meas, u, k, n, ext):
     if ext:
         s8, s9, s10, s11, s12, s13, s14, s15 = _extension_signals(
             y, p, k, n, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15)
+    if per_axis:
+        r = P_KMAT * n + k  # K[j, j + 4m] at P_KMAT + 17j + 4m
+        u[k] = p[r] * s0 + p[r + 4 * n] * s4 + p[r + 8 * n] * s8 + p[r + 12 * n] * s12
+        r += 17 * n
+        u[n + k] = p[r] * s1 + p[r + 4 * n] * s5 + p[r + 8 * n] * s9 + p[r + 12 * n] * s13
+        r += 17 * n
+        u[2 * n + k] = (p[r] * s2 + p[r + 4 * n] * s6 + p[r + 8 * n] * s10
+                        + p[r + 12 * n] * s14)
+        r += 17 * n
+        u[3 * n + k] = (p[r] * s3 + p[r + 4 * n] * s7 + p[r + 8 * n] * s11
+                        + p[r + 12 * n] * s15)
+        return
     for j in range(4):
         r = (P_KMAT + 16 * j) * n + k
         u[j * n + k] = (p[r] * s0 + p[r + n] * s1 + p[r + 2 * n] * s2 + p[r + 3 * n] * s3
@@ -323,7 +337,7 @@ def control_voltages_flat(phase, y, p, meas, u, n, ext):
     (N_STATES*n).
     """
     for k in range(n):
-        _control_lane(phase, y, p, meas, u, k, n, ext)
+        _control_lane(phase, y, p, meas, u, k, n, ext, False)
 
 
 control_voltages_flat_call = njit(**JIT)(control_voltages_flat.py_func)
@@ -331,6 +345,28 @@ control_voltages_flat_call = njit(**JIT)(control_voltages_flat.py_func)
 layout ``ext`` it is called with as a constant), for the call sites outside an
 integrator's inner loop: inlining the controller there too would multiply the compile time
 without making a run faster."""
+
+
+@njit(**JIT)
+def control_voltages_per_axis_call(phase, y, p, meas, u, n, ext):
+    """:func:`control_voltages_flat_call` for a block whose gain matrices are all per axis
+    (:func:`per_axis_gains`): 16 products per run instead of 64, the same voltages."""
+    for k in range(n):
+        _control_lane(phase, y, p, meas, u, k, n, ext, True)
+
+
+@njit(**JIT_INLINE)
+def per_axis_gains(p, n):
+    """True when every run of the block of ``n`` has the paper's per-axis controller:
+    voltage j reads only the integral, displacement, rate and current of axis j (KMAT[j, m]
+    is 0 wherever m % 4 != j)."""
+    for j in range(4):
+        for m in range(16):
+            if m % 4 != j:
+                for k in range(n):
+                    if p[(P_KMAT + 16 * j + m) * n + k] != 0.0:
+                        return False
+    return True
 
 
 @njit(**JIT_INLINE)
