@@ -115,6 +115,10 @@ TARGETS = {
 # (C) "derived inverses" (commit 9ed02cc: as (B), with 1/m, 1/Jr, 1/K0 and 1/W of the
 #     injection read from derived parameter rows instead of divided at every evaluation)
 #   total                                          149    191    4     = 344
+# (D) "per-axis product" (commit c9f6e4a: as (C); the sampled controller of a block whose
+#     runs all have per-axis gains, as the preset's, takes the 4 x (4 products, 3 sums)
+#     that can be non-zero instead of 4 x (16, 15): the controller 41 add/sub + 44 mul = 86
+#     instead of 182 in the sampled step; continuous control still uses the full product)
 #   (not counted: the min/max of the voltage clamp and the coil-current floor, the
 #   comparisons of the current limit, anti-windup and injection masks: 0 flops here.)
 #
@@ -131,10 +135,13 @@ FLOPS_TABLES = {
     "per-axis gains (5e004ca)": {"add": 80, "mul": 117, "div": 7, "trig": 0},
     "gain matrix (6694245)": {"add": 149, "mul": 190, "div": 8, "trig": 0},
     "derived inverses (9ed02cc)": {"add": 149, "mul": 191, "div": 4, "trig": 0},
+    "per-axis product (c9f6e4a)": {"add": 149, "mul": 191, "div": 4, "trig": 0},
 }
 from ambrotor.models import layout as _layout  # noqa: E402
+from ambrotor.models import rotor as _rotor  # noqa: E402
 
-KERNEL = ("derived inverses (9ed02cc)" if hasattr(_layout, "P_INV_MASS")
+KERNEL = ("per-axis product (c9f6e4a)" if hasattr(_rotor, "per_axis_gains")
+          else "derived inverses (9ed02cc)" if hasattr(_layout, "P_INV_MASS")
           else "gain matrix (6694245)" if hasattr(_layout, "P_KMAT")
           else "per-axis gains (5e004ca)")
 FLOPS_TABLE = FLOPS_TABLES[KERNEL]
@@ -144,10 +151,12 @@ FLOPS_PER_RHS = sum(FLOPS_TABLE.values())
 # by its derived inverse: 182 (the plant the other 162). A sampled controller is
 # evaluated once per step, the plant at each of the four stages.
 FLOPS_CONTROL = {"per-axis gains (5e004ca)": 52, "gain matrix (6694245)": 182,
-                 "derived inverses (9ed02cc)": 182}[KERNEL]
+                 "derived inverses (9ed02cc)": 182, "per-axis product (c9f6e4a)": 182}[KERNEL]
+# (D): the sampled controller of the benchmark's blocks (the preset's per-axis gains)
+FLOPS_CONTROL_SAMPLED = 86 if KERNEL == "per-axis product (c9f6e4a)" else FLOPS_CONTROL
 PHASE_FLOPS_PER_STEP = 12
 FLOPS_PER_STEP = 4 * FLOPS_PER_RHS + PHASE_FLOPS_PER_STEP
-FLOPS_PER_STEP_SAMPLED = (4 * (FLOPS_PER_RHS - FLOPS_CONTROL) + FLOPS_CONTROL
+FLOPS_PER_STEP_SAMPLED = (4 * (FLOPS_PER_RHS - FLOPS_CONTROL) + FLOPS_CONTROL_SAMPLED
                           + PHASE_FLOPS_PER_STEP)
 RK4_COMBINE_FLOPS_PER_STEP = 224
 
@@ -1044,7 +1053,8 @@ def main(argv=None):
     log("")
     log(f"FLOPs: {FLOPS_PER_RHS} per RHS+controller evaluation and run ({FLOPS_TABLE}; "
         f"the controller {FLOPS_CONTROL}); per RK4 step {FLOPS_PER_STEP_SAMPLED} with the "
-        f"sampled controller (4 plant evaluations, 1 controller, 12 for the phase rotations), "
+        f"sampled controller (4 plant evaluations, 1 controller of {FLOPS_CONTROL_SAMPLED}, "
+        f"12 for the phase rotations), "
         f"{FLOPS_PER_STEP} with the continuous one")
     log(f"  batch kernel, sampled: {achieved:.2f} GFLOP/s ({achieved_rk4:.2f} with the RK4 "
         f"combinations; continuous {achieved_cont:.2f}); peak {peak:.1f} GFLOP/s ({machine['isa_assumed']}, "
@@ -1082,6 +1092,7 @@ def main(argv=None):
         "kernel": KERNEL,
         "flops_per_rhs": FLOPS_PER_RHS,
         "flops_per_step": FLOPS_PER_STEP_SAMPLED,
+        "flops_sampled_controller": FLOPS_CONTROL_SAMPLED,
         "flops_per_step_continuous": FLOPS_PER_STEP,
         "achieved_gflops": achieved,
         "peak_gflops": peak,
