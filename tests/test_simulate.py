@@ -691,9 +691,11 @@ def test_per_axis_controller_product_gives_the_full_products_voltages(l75_params
     assert not per_axis_gains(np.ascontiguousarray(p).reshape(-1), n)
 
 
-def test_an_lqr_run_beside_per_axis_runs_keeps_its_indices(l75):
+@pytest.mark.parametrize("sampled", [True, False])
+def test_an_lqr_run_beside_per_axis_runs_keeps_its_indices(l75, sampled):
     """The short controller product is chosen per block: an LQR run (coupled gains) in a
-    block of per-axis runs gives the indices it gives alone, and so do its neighbours."""
+    block of per-axis runs gives the indices it gives alone, and so do its neighbours
+    (sampled controller, and continuous control, whose stages call it too)."""
     lqr = l75.replace(control={"method": "lqr", "gains": None, "overshoot": None,
                                "settling_time": None, "extra_poles": None})
     scenario = Scenario("step", "theta", 3e-5)
@@ -701,7 +703,7 @@ def test_an_lqr_run_beside_per_axis_runs_keeps_its_indices(l75):
     p, y0, spec = (np.stack([r[i] for r in runs], axis=1) for i in range(3))
     assert per_axis_gains(np.ascontiguousarray(p[:, :1]).reshape(-1), 1)
     assert not per_axis_gains(np.ascontiguousarray(p[:, 1:2]).reshape(-1), 1)
-    solver = Solver(method="rk4", sampled=True)
+    solver = Solver(method="rk4", sampled=sampled)
     together = simulate_arrays(p, y0, spec, solver)
     for k in range(3):
         alone = simulate_arrays(p[:, k:k + 1], y0[:, k:k + 1], spec[:, k:k + 1], solver)

@@ -102,7 +102,8 @@ PHASE_RESYNC = 128
 
 
 @njit(**JIT_KERNEL)
-def _rk4_step(y, p, meas, u, sampled, h, ph, rot, phs, kst, incr, ytmp, frozen, n, ext):
+def _rk4_step(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp, frozen, n,
+              ext):
     """One RK4 step of length ``h`` of a block of ``n`` runs, in place: the physics
     (:func:`_stage`, inlined once in the loop over the four stages) compiled as a function
     of its own, called once per step. The kernels pass ``n`` as a constant (1 or BLOCK), so
@@ -133,7 +134,8 @@ def _rk4_step(y, p, meas, u, sampled, h, ph, rot, phs, kst, incr, ytmp, frozen, 
         row = 4 * n * (0 if stage == 0 else (1 if stage < 3 else 2))
         for j in range(4 * n):
             phs[j] = ph[row + j]
-        _stage_inline(phs, y if stage == 0 else ytmp, p, meas, u, sampled, kst, n, ext)
+        _stage_inline(phs, y if stage == 0 else ytmp, p, meas, u, sampled, per_axis, kst, n,
+                      ext)
     w = RK4_WEIGHT[3] * h
     # Runs frozen (finished or touched down) keep their state; while none is, the update
     # needs no per-run choice (2.9 % less time per run and step, two A/B comparisons).
@@ -153,13 +155,19 @@ def _rk4_step(y, p, meas, u, sampled, h, ph, rot, phs, kst, incr, ytmp, frozen, 
 
 
 @njit(**JIT_KERNEL)
-def _stage(phase, y, p, meas, u, sampled, dy, n, ext):
+def _stage(phase, y, p, meas, u, sampled, per_axis, dy, n, ext):
     """One right-hand-side evaluation of a block of ``n`` runs (the controller too, unless
     it is sampled). Compiled as a function of its own for DOPRI5, and inlined once into
     :func:`_rk4_step`: the two places the physics is compiled into the integrators; the
-    loops over the runs inside vectorise for any ``n``. ``ext`` as in :func:`_rk4_step`."""
+    loops over the runs inside vectorise for any ``n``. ``ext`` as in :func:`_rk4_step`.
+    ``per_axis``: every run has per-axis gains; the continuous controller then calls the
+    short product, compiled on its own (a second copy inlined here would lengthen the
+    compilation of every kernel)."""
     if not sampled:
-        control_voltages_flat(phase, y, p, meas, u, n, ext)
+        if per_axis:
+            control_voltages_per_axis_call(phase, y, p, meas, u, n, ext)
+        else:
+            control_voltages_flat(phase, y, p, meas, u, n, ext)
     plant_rhs_flat(phase, y, u, p, meas, dy, n, ext)
 
 
@@ -328,8 +336,8 @@ def _rk4_core(y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y, 
             if step % PHASE_RESYNC == 0:
                 unbalance_phase_flat(step * h, p, ph1, n)
             step += 1
-            _rk4_step(y, p, meas, u, sampled, h, ph, rot, phs, kst, incr, ytmp, frozen, n,
-                      ext)
+            _rk4_step(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp,
+                      frozen, n, ext)
         if recording and not sampled:
             _control(per_axis, ph1, y, p, meas, u, n, ext)
         t1 = (i + 1) * dt
@@ -480,8 +488,9 @@ def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec
     if ext:
         n_used += (4 if p[P_COIL_EXACT] != 0.0 else 0) + (4 if p[P_DERIV_RATE] > 0.0 else 0)
     metrics.init_flat(acc, 1)
+    per_axis = per_axis_gains(p, 1)
     unbalance_phase_flat(0.0, p, phase, 1)
-    control_voltages_flat_call(phase, y, p, meas, u, 1, ext)
+    _control(per_axis, phase, y, p, meas, u, 1, ext)
     _update(0.0, dt, y, p, spec, acc, 1, ext)
     _record(0, y, u, p, rec_y, rec_u, 1)
     t_end = n_samples * dt
@@ -502,7 +511,7 @@ def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec
                     acc_s += h * DOPRI5_A[s, r] * K[r, j]
                 ytmp[j] = acc_s
             unbalance_phase_flat(t + DOPRI5_C[s] * h, p, phase, 1)
-            _stage(phase, ytmp, p, meas, u, sampled, K[s], 1, ext)
+            _stage(phase, ytmp, p, meas, u, sampled, per_axis, K[s], 1, ext)
         evals += 7 - first_stage
         first_stage = 1
         err = 0.0
@@ -567,7 +576,7 @@ def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec
                     yout[j] = y[j] + theta * (ydiff + th1 * (bspl + theta * (r4 + th1 * h * r5)))
             if not sampled and _recorded(rec_y, n_out):
                 unbalance_phase_flat(n_out * dt, p, phase, 1)
-                control_voltages_flat_call(phase, yout, p, meas, u, 1, ext)
+                _control(per_axis, phase, yout, p, meas, u, 1, ext)
             _update(n_out * dt, (n_out + 1) * dt, yout, p, spec, acc, 1, ext)
             _record(n_out, yout, u, p, rec_y, rec_u, 1)
             n_out += 1
@@ -583,7 +592,7 @@ def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec
         if sampled and crossed:
             # A sample instant: the controller reads the state; stage 1 is evaluated anew.
             unbalance_phase_flat(t, p, phase, 1)
-            control_voltages_flat_call(phase, y, p, meas, u, 1, ext)
+            _control(per_axis, phase, y, p, meas, u, 1, ext)
             first_stage = 0
         factor = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
         h *= factor
