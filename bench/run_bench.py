@@ -119,6 +119,9 @@ TARGETS = {
 #     runs all have per-axis gains, as the preset's, takes the 4 x (4 products, 3 sums)
 #     that can be non-zero instead of 4 x (16, 15): the controller 41 add/sub + 44 mul = 86
 #     instead of 182 in the sampled step; continuous control still uses the full product)
+# (E) "per-axis product, continuous too" (94a7a43): as (D), and the continuous
+#     controller at every stage takes the short product as well: a continuous
+#     step 4 x (162 + 86) + 12 = 1004 instead of 1388
 #   (not counted: the min/max of the voltage clamp and the coil-current floor, the
 #   comparisons of the current limit, anti-windup and injection masks: 0 flops here.)
 #
@@ -136,11 +139,15 @@ FLOPS_TABLES = {
     "gain matrix (6694245)": {"add": 149, "mul": 190, "div": 8, "trig": 0},
     "derived inverses (9ed02cc)": {"add": 149, "mul": 191, "div": 4, "trig": 0},
     "per-axis product (c9f6e4a)": {"add": 149, "mul": 191, "div": 4, "trig": 0},
+    "per-axis product, continuous too (94a7a43)": {"add": 149, "mul": 191, "div": 4, "trig": 0},
 }
 from ambrotor.models import layout as _layout  # noqa: E402
 from ambrotor.models import rotor as _rotor  # noqa: E402
+from ambrotor import integrate as _integrate  # noqa: E402
 
-KERNEL = ("per-axis product (c9f6e4a)" if hasattr(_rotor, "per_axis_gains")
+KERNEL = ("per-axis product, continuous too (94a7a43)"
+          if "per_axis" in _integrate._stage.py_func.__code__.co_varnames
+          else "per-axis product (c9f6e4a)" if hasattr(_rotor, "per_axis_gains")
           else "derived inverses (9ed02cc)" if hasattr(_layout, "P_INV_MASS")
           else "gain matrix (6694245)" if hasattr(_layout, "P_KMAT")
           else "per-axis gains (5e004ca)")
@@ -151,11 +158,16 @@ FLOPS_PER_RHS = sum(FLOPS_TABLE.values())
 # by its derived inverse: 182 (the plant the other 162). A sampled controller is
 # evaluated once per step, the plant at each of the four stages.
 FLOPS_CONTROL = {"per-axis gains (5e004ca)": 52, "gain matrix (6694245)": 182,
-                 "derived inverses (9ed02cc)": 182, "per-axis product (c9f6e4a)": 182}[KERNEL]
-# (D): the sampled controller of the benchmark's blocks (the preset's per-axis gains)
-FLOPS_CONTROL_SAMPLED = 86 if KERNEL == "per-axis product (c9f6e4a)" else FLOPS_CONTROL
+                 "derived inverses (9ed02cc)": 182, "per-axis product (c9f6e4a)": 182,
+                 "per-axis product, continuous too (94a7a43)": 182}[KERNEL]
+# (D), (E): the controller of the benchmark's blocks (the preset's per-axis gains)
+PER_AXIS = KERNEL.startswith("per-axis product")
+FLOPS_CONTROL_SAMPLED = 86 if PER_AXIS else FLOPS_CONTROL
+FLOPS_CONTROL_CONTINUOUS = (86 if KERNEL == "per-axis product, continuous too (94a7a43)"
+                            else FLOPS_CONTROL)
 PHASE_FLOPS_PER_STEP = 12
-FLOPS_PER_STEP = 4 * FLOPS_PER_RHS + PHASE_FLOPS_PER_STEP
+FLOPS_PER_STEP = (4 * (FLOPS_PER_RHS - FLOPS_CONTROL + FLOPS_CONTROL_CONTINUOUS)
+                  + PHASE_FLOPS_PER_STEP)
 FLOPS_PER_STEP_SAMPLED = (4 * (FLOPS_PER_RHS - FLOPS_CONTROL) + FLOPS_CONTROL_SAMPLED
                           + PHASE_FLOPS_PER_STEP)
 RK4_COMBINE_FLOPS_PER_STEP = 224
