@@ -9,11 +9,15 @@ This VM exposes no hardware counters, but ``perf record -e cpu-clock`` samples t
 instruction pointer on a timer. numba's compiled code has no symbols for perf, so the
 script runs the batch in a child process with an empty numba cache (code loaded from the
 cache cannot be inspected), which writes the start address of every compiled function it
-used; each sample is then given to the function that starts last before it. Per
-function it prints the share of the samples, and how many of them fall on 512-bit
-(zmm) instructions versus scalar ones (``v...sd``): a vectorised loop that falls back
-to its scalar copy at run time (the compiler's overlap check between arrays failing)
-shows up as scalar samples. Needs ``perf`` and ``objdump``.
+used among the batch path's kernels (``KERNELS``) and their machine code; each sample
+of compiled code is then given to the listed function that starts last before it
+(within the code dumped for it: up to the next listed start, the end of its memory
+mapping, or CODE_BYTES). Per function it prints the share of the samples, and how many of
+them fall on 512-bit (zmm) instructions versus scalar ones (``v...sd``): a vectorised
+loop that falls back to its scalar copy at run time (the compiler's overlap check between
+arrays failing) shows up as scalar samples. Samples in code perf cannot name and that is
+none of the listed functions' count as "(other compiled code)". Needs ``perf`` and
+``objdump``.
 """
 
 from __future__ import annotations
@@ -30,7 +34,20 @@ import tempfile
 import time
 from pathlib import Path
 
-CODE_BYTES = 60000  # bytes of machine code dumped per function (enough for the step kernel)
+CODE_BYTES = 60000  # bytes of machine code dumped per function at most (the step kernel
+#                    is about 40 000)
+DURATION = 0.3  # s per run
+DT = 1e-4       # s, the control period and RK4 step
+
+
+def mapping_end(addr: int) -> int:
+    """End address of this process's memory mapping that holds ``addr`` (0: none)."""
+    with open("/proc/self/maps") as f:
+        for line in f:
+            lo, hi = (int(x, 16) for x in line.split()[0].split("-"))
+            if lo <= addr < hi:
+                return hi
+    return 0
 
 
 def child(runs: int, sampled: bool, repeats: int, out: Path) -> None:
@@ -46,29 +63,37 @@ def child(runs: int, sampled: bool, repeats: int, out: Path) -> None:
 
     numba.set_num_threads(1)
     packed = pack_cases(ambrotor.load_preset("l75"), {
-        "scenario": "step", "amplitude": np.geomspace(1e-6, 2e-4, runs), "duration": 0.3})
-    solver = Solver(method="rk4", dt=1e-4, sampled=sampled)
+        "scenario": "step", "amplitude": np.geomspace(1e-6, 2e-4, runs), "duration": DURATION})
+    solver = Solver(method="rk4", dt=DT, sampled=sampled)
     simulate_arrays(packed.p, packed.y0, packed.spec, solver)  # compiles
     t0 = time.perf_counter()
     for _ in range(repeats):
         simulate_arrays(packed.p, packed.y0, packed.spec, solver)
-    per_step = (time.perf_counter() - t0) / repeats / runs / 3000 * 1e9
+    steps = round(DURATION / DT)
+    per_step = (time.perf_counter() - t0) / repeats / runs / steps * 1e9
     print(f"{per_step:.1f} ns per run and step (one thread, under perf)", flush=True)
-    dispatchers = [integrate._rk4_step, integrate._update, integrate._rk4_block_kernel,
-                   integrate._rk4_fixed_block, integrate._measure, metrics.finalize,
-                   rotor.control_voltages_flat_call]
+    kernels = [integrate._run_batch_rk4, integrate._rk4_fixed_block,
+               integrate._rk4_block_kernel, integrate._rk4_step, integrate._stage,
+               integrate._update, integrate._measure, metrics.finalize,
+               rotor.control_voltages_flat_call, rotor.control_voltages_per_axis_call]
+    found = {}
+    for disp in kernels:
+        for cres in disp.overloads.values():
+            lib = cres.library
+            for line in lib.get_llvm_str().splitlines():
+                m = re.match(r'define [^@]*@"?([^"( ]+)"?\(', line)
+                if not m or short_name(m.group(1)).startswith(("cpython", "cfunc")):
+                    continue  # the wrappers called from Python
+                addr = lib.get_pointer_to_function(m.group(1))
+                if addr:
+                    found[addr] = m.group(1)
+    starts = sorted(found)
     with open(out / "functions.txt", "w") as f:
-        for disp in dispatchers:
-            for cres in disp.overloads.values():
-                lib = cres.library
-                for line in lib.get_llvm_str().splitlines():
-                    m = re.match(r'define [^@]*@"?([^"( ]+)"?\(', line)
-                    if not m or short_name(m.group(1)).startswith(("cpython", "cfunc")):
-                        continue  # the wrappers called from Python
-                    addr = lib.get_pointer_to_function(m.group(1))
-                    if addr:
-                        f.write(f"{addr:x} {m.group(1)}\n")
-                        (out / f"{addr:x}.bin").write_bytes(ctypes.string_at(addr, CODE_BYTES))
+        for i, addr in enumerate(starts):
+            end = min(addr + CODE_BYTES, mapping_end(addr) or addr + 1,
+                      starts[i + 1] if i + 1 < len(starts) else addr + CODE_BYTES)
+            f.write(f"{addr:x} {end - addr} {found[addr]}\n")
+            (out / f"{addr:x}.bin").write_bytes(ctypes.string_at(addr, end - addr))
 
 
 def short_name(mangled: str) -> str:
@@ -118,11 +143,11 @@ def main(argv=None) -> int:
                         str(tmp / "perf.data"), "--"] + cmd, env=env, check=True)
         script = subprocess.run(["perf", "script", "-i", str(tmp / "perf.data"), "-F", "ip,sym"],
                                 capture_output=True, text=True, check=True).stdout
-        funcs = sorted((int(a, 16), name) for a, name in
+        funcs = sorted((int(a, 16), int(size), name) for a, size, name in
                        (line.split() for line in open(tmp / "functions.txt")))
-        starts = [a for a, _ in funcs]
+        starts = [a for a, _, _ in funcs]
         kinds = {}
-        for a, _ in funcs:
+        for a, _, _ in funcs:
             kinds.update(instruction_kinds(tmp / f"{a:x}.bin", a))
         per_function = collections.Counter()
         per_kind = collections.defaultdict(collections.Counter)
@@ -134,10 +159,10 @@ def main(argv=None) -> int:
             ip = int(fields[0], 16)
             total += 1
             i = bisect.bisect_right(starts, ip) - 1
-            if i < 0 or ip - starts[i] >= CODE_BYTES:
+            if i < 0 or ip - starts[i] >= funcs[i][1]:
                 per_function["(other compiled code)"] += 1
                 continue
-            name = short_name(funcs[i][1])
+            name = short_name(funcs[i][2])
             per_function[name] += 1
             per_kind[name][kinds.get(ip, "other")] += 1
     print(f"{total} samples in compiled code")

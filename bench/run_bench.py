@@ -68,8 +68,9 @@ TARGETS = {
 # Floating-point operations of ONE evaluation of _control_lane + _rhs_lane (one run),
 # counted by hand from src/ambrotor/models/rotor.py (_rhs_lane, _axis, _control_lane) and
 # magnet.py (magnet_force_inv) *as written* (no common subexpression elimination or
-# hoisting assumed; e.g. I0 + i is written twice per axis and counted twice). Two kernel
-# generations are counted; the one measured is recognised by its parameter layout.
+# hoisting assumed; e.g. I0 + i is written twice per axis and counted twice). Five kernel
+# generations are counted (A-E below); the one measured is recognised by its parameter
+# layout and the functions it has (KERNEL).
 #
 # (A) "per-axis gains" (commit 5e004ca: u = K1*w + K2*x + K3*v + K4*i per axis)
 #
@@ -117,7 +118,7 @@ TARGETS = {
 #   total                                          149    191    4     = 344
 # (D) "per-axis product" (commit c9f6e4a: as (C); the sampled controller of a block whose
 #     runs all have per-axis gains, as the preset's, takes the 4 x (4 products, 3 sums)
-#     that can be non-zero instead of 4 x (16, 15): the controller 41 add/sub + 44 mul = 86
+#     that can be non-zero instead of 4 x (16, 15): the controller 41 add/sub + 45 mul = 86
 #     instead of 182 in the sampled step; continuous control still uses the full product)
 # (E) "per-axis product, continuous too" (94a7a43): as (D), and the continuous
 #     controller at every stage takes the short product as well: a continuous
@@ -125,7 +126,7 @@ TARGETS = {
 #   (not counted: the min/max of the voltage clamp and the coil-current floor, the
 #   comparisons of the current limit, anti-windup and injection masks: 0 flops here.)
 #
-# Both: no trigonometric call; the unbalance phase is advanced by rotation, 2 rotations per
+# All: no trigonometric call; the unbalance phase is advanced by rotation, 2 rotations per
 # step (4 mul + 2 add each) = 12 flops per step and run (the exact cos/sin every 128 steps
 # is neglected). Every add, multiply and division counts as one flop. The RK4 combinations
 # (as integrate._rk4_step does them since 6806aa6, per state: stage argument and
@@ -1064,7 +1065,7 @@ def main(argv=None):
                 log(f"first {call} call, empty numba cache: failed ({c.get('error')})")
     log("")
     log(f"FLOPs: {FLOPS_PER_RHS} per RHS+controller evaluation and run ({FLOPS_TABLE}; "
-        f"the controller {FLOPS_CONTROL}); per RK4 step {FLOPS_PER_STEP_SAMPLED} with the "
+        f"the full controller {FLOPS_CONTROL}); per RK4 step {FLOPS_PER_STEP_SAMPLED} with the "
         f"sampled controller (4 plant evaluations, 1 controller of {FLOPS_CONTROL_SAMPLED}, "
         f"12 for the phase rotations), "
         f"{FLOPS_PER_STEP} with the continuous one")

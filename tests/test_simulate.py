@@ -18,8 +18,9 @@ from ambrotor.integrate import BLOCK, _empty_aligned, _rk4_work
 from ambrotor.linear import rotor_linear_analytic
 from ambrotor.metrics import INDEX_NAMES
 from ambrotor.models.layout import (
-    N_STATES, N_STATES_EXT, P_ECC, P_KMAT, P_OMEGA, P_REF_XC, S_I1, S_I3, S_PH, S_TH, S_VPH,
-    S_VTH, S_VXC, S_VYC, S_WXC, S_WYC, S_XC, S_YC, STATE_NAMES, STATE_UNITS, extend_states,
+    N_STATES, N_STATES_EXT, P_COIL_EXACT, P_DERIV_RATE, P_ECC, P_KMAT, P_OMEGA, P_REF_XC, S_I1,
+    S_I3, S_J1, S_PH, S_TH, S_VPH, S_VTH, S_VXC, S_VYC, S_WXC, S_WYC, S_XC, S_YC, STATE_NAMES,
+    STATE_UNITS, extend_states,
 )
 from ambrotor.models.rotor import (
     control_voltages_flat_call, control_voltages_per_axis_call, per_axis_gains,
@@ -669,21 +670,33 @@ def test_batch_work_arrays_start_on_cache_lines():
     assert [a.size for a in work[:3]] == [N_STATES * BLOCK] * 3
 
 
-def test_per_axis_controller_product_gives_the_full_products_voltages(l75_params):
-    """For the paper's per-axis gains the 16-product controller gives the voltages of the
-    full 64-product one; one coupling gain anywhere in the block turns the short form off."""
+@pytest.mark.parametrize("ext", [False, True])
+def test_per_axis_controller_product_gives_the_full_products_voltages(l75_params, ext):
+    """For per-axis gains the 16-product controller gives the voltages of the full
+    64-product one (to rounding), with gains that differ between the axes and the runs, and
+    with the extension rows (exact coils, derivative filter) too; one coupling gain
+    anywhere in the block turns the short form off."""
     n = 24
     rng = np.random.default_rng(3)
     p = np.repeat(l75_params[:, None], n, axis=1)
-    y = np.ascontiguousarray(rng.normal(0.0, 1e-5, (N_STATES, n)))
-    y[S_I1:] = rng.normal(0.0, 0.05, (4, n))
+    for j in range(4):
+        for m in range(4):
+            p[P_KMAT + 17 * j + 4 * m] *= 1.0 + 0.1 * j + 0.01 * np.arange(n)
+    rows = N_STATES_EXT if ext else N_STATES
+    if ext:
+        p[P_COIL_EXACT] = 1.0
+        p[P_DERIV_RATE] = 2 * np.pi * 1000.0
+    y = np.ascontiguousarray(rng.normal(0.0, 1e-5, (rows, n)))
+    y[S_I1:S_I1 + 4] = rng.normal(0.0, 0.05, (4, n))
+    if ext:
+        y[S_J1:S_J1 + 4] = rng.normal(0.0, 0.05, (4, n))
     phase = np.zeros(4 * n)
     phase[:n] = 1.0
     meas = np.zeros(4 * n)
     full, short = np.empty(4 * n), np.empty(4 * n)
     flat = np.ascontiguousarray(p).reshape(-1)
-    control_voltages_flat_call(phase, y.reshape(-1), flat, meas, full, n, False)
-    control_voltages_per_axis_call(phase, y.reshape(-1), flat, meas, short, n, False)
+    control_voltages_flat_call(phase, y.reshape(-1), flat, meas, full, n, ext)
+    control_voltages_per_axis_call(phase, y.reshape(-1), flat, meas, short, n, ext)
     assert per_axis_gains(flat, n)
     assert np.abs(full).min() > 0.0
     np.testing.assert_allclose(short, full, rtol=1e-13, atol=0)
@@ -691,11 +704,13 @@ def test_per_axis_controller_product_gives_the_full_products_voltages(l75_params
     assert not per_axis_gains(np.ascontiguousarray(p).reshape(-1), n)
 
 
-@pytest.mark.parametrize("sampled", [True, False])
-def test_an_lqr_run_beside_per_axis_runs_keeps_its_indices(l75, sampled):
+@pytest.mark.parametrize("method, sampled", [("rk4", True), ("rk4", False),
+                                             ("dopri5", False)])
+def test_an_lqr_run_beside_per_axis_runs_keeps_its_indices(l75, method, sampled):
     """The short controller product is chosen per block: an LQR run (coupled gains) in a
     block of per-axis runs gives the indices it gives alone, and so do its neighbours
-    (sampled controller, and continuous control, whose stages call it too)."""
+    (sampled controller, and continuous control, whose stages call it too; DOPRI5, one
+    run at a time, chooses per run)."""
     lqr = l75.replace(control={"method": "lqr", "gains": None, "overshoot": None,
                                "settling_time": None, "extra_poles": None})
     scenario = Scenario("step", "theta", 3e-5)
@@ -703,9 +718,10 @@ def test_an_lqr_run_beside_per_axis_runs_keeps_its_indices(l75, sampled):
     p, y0, spec = (np.stack([r[i] for r in runs], axis=1) for i in range(3))
     assert per_axis_gains(np.ascontiguousarray(p[:, :1]).reshape(-1), 1)
     assert not per_axis_gains(np.ascontiguousarray(p[:, 1:2]).reshape(-1), 1)
-    solver = Solver(method="rk4", sampled=sampled)
+    solver = Solver(method=method, sampled=sampled)
     together = simulate_arrays(p, y0, spec, solver)
     for k in range(3):
         alone = simulate_arrays(p[:, k:k + 1], y0[:, k:k + 1], spec[:, k:k + 1], solver)
         np.testing.assert_allclose(together[:, k], alone[:, 0], rtol=1e-12, atol=0)
-    assert not np.allclose(together[:, 0], together[:, 1], rtol=1e-3)
+    peak_current = INDEX_NAMES.index("peak_current")
+    assert not np.isclose(together[peak_current, 0], together[peak_current, 1], rtol=1e-3)

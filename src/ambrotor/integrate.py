@@ -19,12 +19,14 @@ How the code is compiled (it decides both the speed and the compile time):
   step, the right-hand side inlined once in the loop over the stages) and :func:`_stage`
   (one evaluation, for DOPRI5), each shared by the kernels of one block width (numba
   compiles :func:`_rk4_step` for n = 1 and for n = BLOCK: the single run needs its
-  straight-line copy); the metrics update and the sampled controller are functions of
-  their own too. Inlining them into every kernel
-  multiplied the compile time (minutes) without making a run faster;
+  straight-line copy); the metrics update and the controller outside the stages are
+  functions of their own too, and so is the controller's short product for blocks whose
+  runs all have per-axis gains (:func:`_control`; the stages call it too). Inlining them
+  into every kernel multiplied the compile time (minutes) without making a run faster;
 * the kernels run without the numba runtime (``_jit.JIT_KERNEL``): no reference counting
   of the arrays passed around, so their callers allocate the work arrays, each a separate
-  allocation so that the compiler can tell them apart and vectorise the loops over runs;
+  allocation so that the compiler can tell them apart and vectorise the loops over runs,
+  each starting on a 64-byte boundary (:func:`_empty_aligned`);
 * the batch integrates blocks of :data:`BLOCK` runs in lock-step (SIMD across runs) and
   spreads the blocks over the cores;
 * two state layouts: the 16 states of eq. 24, and 24 rows with the extension states
@@ -113,7 +115,8 @@ def _rk4_step(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp
     extension rows (N_STATES_EXT per run) or not (N_STATES). ``ph`` (12n) holds the phases
     at the start, middle and end of the step; the start's are given, the others follow by
     the rotation ``rot`` and the end's become the next start's. Runs whose ``frozen`` flag
-    is 0 keep their state."""
+    is 0 keep their state. ``per_axis``: every run of the block has per-axis gains (see
+    :func:`_stage`)."""
     ns = N_STATES_EXT if ext else N_STATES
     size = ns * n
     ph1 = ph[:4 * n]

@@ -96,8 +96,8 @@ def update_flat(t, t_next, y, p, spec, acc, n, ext):
     the integrators pass it as a constant, so that the 16-row code does not even mention
     rows 16-19: the vectorised loop checks at run time that the arrays it stores to do not
     overlap the ones it reads, and with those rows in its reach, a block whose ``acc`` lay
-    just after its 16-row ``y`` in memory took the scalar loop (a tenth of the update's
-    calls in one profile).
+    just after its 16-row ``y`` in memory took the scalar loop (most of the update's
+    samples in one profile, bench/profile_kernel.py).
 
     Written without branches (every accumulator is stored, its old value where nothing
     changes): the loop over the runs then vectorises like the right-hand side. With

@@ -350,7 +350,8 @@ without making a run faster."""
 @njit(**JIT)
 def control_voltages_per_axis_call(phase, y, p, meas, u, n, ext):
     """:func:`control_voltages_flat_call` for a block whose gain matrices are all per axis
-    (:func:`per_axis_gains`): 16 products per run instead of 64, the same voltages."""
+    (:func:`per_axis_gains`): 16 products per run instead of 64, the same voltages up to
+    rounding (the fast-math flags let the compiler order the sums differently)."""
     for k in range(n):
         _control_lane(phase, y, p, meas, u, k, n, ext, True)
 
