@@ -203,11 +203,6 @@ def test_sampled_control_converges_to_continuous_with_order_one(l75):
 
 
 @njit
-def _empty_aligned_sized(size):
-    return _empty_aligned(size)
-
-
-@njit
 def _recycle_nan_blocks(count, size):
     """Allocate ``count`` NaN-filled arrays of ``size`` floats and free them: the allocator
     hands these blocks out again to the next compiled ``np.empty`` of that size."""
@@ -663,7 +658,7 @@ def test_batch_work_arrays_start_on_cache_lines():
     only 32-byte aligned, and a 512-bit access to a misaligned row spans two cache lines),
     and have the sizes asked for."""
     for size in (1, 7, 24, 384, 2520):
-        arrays = [_empty_aligned_sized(size) for _ in range(8)]
+        arrays = [_empty_aligned(size) for _ in range(8)]
         assert all(a.shape == (size,) and a.ctypes.data % 64 == 0 for a in arrays)
     work = _rk4_work(BLOCK, N_STATES)
     assert all(a.ctypes.data % 64 == 0 for a in work)
