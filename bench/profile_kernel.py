@@ -72,7 +72,7 @@ def child(runs: int, sampled: bool, repeats: int, out: Path) -> None:
     steps = round(DURATION / DT)
     per_step = (time.perf_counter() - t0) / repeats / runs / steps * 1e9
     print(f"{per_step:.1f} ns per run and step (one thread, under perf)", flush=True)
-    kernels = [integrate._run_batch_rk4, integrate._rk4_fixed_block,
+    kernels = [integrate._rk4_blocks, integrate._rk4_fixed_block,
                integrate._rk4_block_kernel, integrate._rk4_step, integrate._stage,
                integrate._update, integrate._measure, metrics.finalize,
                rotor.control_voltages_flat_call, rotor.control_voltages_per_axis_call]

@@ -9,7 +9,8 @@ and :func:`~ambrotor.models.rotor.control_voltages_flat` on blocks of runs (colu
   voltage computed at each multiple of ``dt`` and held, a zero-order hold).
 * :func:`dopri5_run` - Dormand-Prince 5(4) with error control (one run), landing on every
   output sample ``k*dt``; continuous or sampled controller as above.
-* :func:`run_batch` - many runs in parallel (numba ``prange`` over blocks of runs).
+* :func:`run_batch` - many runs in parallel (blocks of runs handed out to the cores on
+  demand, :mod:`ambrotor.scheduling`).
 
 All return their results through arrays passed in (accumulators, optional recorded series).
 
@@ -43,12 +44,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from ._jit import JIT, JIT_INLINE, JIT_KERNEL, not_finite
 
 
 from . import metrics
+from .scheduling import run_guided
 from .models.layout import (
     N_STATES, N_STATES_EXT, P_A, P_B, P_CLEARANCE, P_COIL_EXACT, P_DERIV_RATE, P_SENSOR_A,
     P_SENSOR_B, P_U_MAX, S_PH,
@@ -770,42 +772,53 @@ def run_batch(y0, p, spec, n_samples, dt, substeps, sampled, ctl, method, rtol, 
     Notes
     -----
     The two methods are separate compiled kernels, so a program that uses one never
-    compiles the other.
+    compiles the other. Each is compiled without the GIL and called from
+    :func:`ambrotor.scheduling.run_guided` on ranges of blocks (RK4) or runs (DOPRI5),
+    on ``numba.get_num_threads()`` threads.
     """
     ext = has_extension_rows(y0, p)
     if method == 0:
-        entry = _run_batch_rk4_ext if ext else _run_batch_rk4
-        entry(y0, p, spec, n_samples, dt, substeps, sampled, ctl, out)
+        entry = _rk4_blocks_ext if ext else _rk4_blocks
+
+        def work(lo, hi):
+            entry(y0, p, spec, lo, hi, n_samples, dt, substeps, sampled, ctl, out)
+
+        run_guided(work, (y0.shape[1] + BLOCK - 1) // BLOCK)
     else:
-        entry = _run_batch_dopri5_ext if ext else _run_batch_dopri5
-        entry(y0, p, spec, n_samples, dt, sampled, rtol, atol, out)
+        entry = _dopri5_runs_ext if ext else _dopri5_runs
+
+        def work(lo, hi):
+            entry(y0, p, spec, lo, hi, n_samples, dt, sampled, rtol, atol, out)
+
+        run_guided(work, y0.shape[1])
 
 
-@njit(parallel=True, **JIT)
-def _run_batch_rk4(y0, p, spec, n_samples, dt, substeps, sampled, ctl, out):
-    """RK4 of every run of a batch, blocks of BLOCK runs spread over the cores."""
-    for blk in prange((y0.shape[1] + BLOCK - 1) // BLOCK):
+@njit(nogil=True, **JIT)
+def _rk4_blocks(y0, p, spec, b0, b1, n_samples, dt, substeps, sampled, ctl, out):
+    """RK4 of blocks ``b0 .. b1 - 1`` (runs ``b0 * BLOCK`` on) of a batch, without the GIL
+    (see :mod:`ambrotor.scheduling`)."""
+    for blk in range(b0, b1):
         _rk4_fixed_block(y0, p, spec, blk * BLOCK, n_samples, dt, substeps, sampled, ctl, out,
                          False)
 
 
-@njit(parallel=True, **JIT)
-def _run_batch_rk4_ext(y0, p, spec, n_samples, dt, substeps, sampled, ctl, out):
-    """:func:`_run_batch_rk4` for the extended state layout."""
-    for blk in prange((y0.shape[1] + BLOCK - 1) // BLOCK):
+@njit(nogil=True, **JIT)
+def _rk4_blocks_ext(y0, p, spec, b0, b1, n_samples, dt, substeps, sampled, ctl, out):
+    """:func:`_rk4_blocks` for the extended state layout."""
+    for blk in range(b0, b1):
         _rk4_fixed_block(y0, p, spec, blk * BLOCK, n_samples, dt, substeps, sampled, ctl, out,
                          True)
 
 
-@njit(parallel=True, **JIT)
-def _run_batch_dopri5(y0, p, spec, n_samples, dt, sampled, rtol, atol, out):
-    """DOPRI5 of every run of a batch, one run per task, spread over the cores."""
-    for i in prange(y0.shape[1]):
+@njit(nogil=True, **JIT)
+def _dopri5_runs(y0, p, spec, i0, i1, n_samples, dt, sampled, rtol, atol, out):
+    """DOPRI5 of runs ``i0 .. i1 - 1`` of a batch, one at a time, without the GIL."""
+    for i in range(i0, i1):
         _dopri5_single(y0, p, spec, i, n_samples, dt, sampled, rtol, atol, out, False)
 
 
-@njit(parallel=True, **JIT)
-def _run_batch_dopri5_ext(y0, p, spec, n_samples, dt, sampled, rtol, atol, out):
-    """:func:`_run_batch_dopri5` for the extended state layout."""
-    for i in prange(y0.shape[1]):
+@njit(nogil=True, **JIT)
+def _dopri5_runs_ext(y0, p, spec, i0, i1, n_samples, dt, sampled, rtol, atol, out):
+    """:func:`_dopri5_runs` for the extended state layout."""
+    for i in range(i0, i1):
         _dopri5_single(y0, p, spec, i, n_samples, dt, sampled, rtol, atol, out, True)
