@@ -52,6 +52,13 @@ from ambrotor.simulate import Solver, simulate, simulate_arrays  # noqa: E402
 DT = 1e-4
 SINGLE_DURATION = 1.0
 BATCH_DURATION = 0.3
+BASELINE_REPEATS = 9
+"""Repeats of each batch baseline, each bracketed by two of our calls (median of the
+per-repeat ratios). Until commit 9b9cd68: 3 repeats of all 3000 steps, 16-19 s each, whose
+ratios spread over up to 30 % within one run (the VM drifted during a repeat, unseen by
+our 0.6 s calls around it)."""
+BASELINE_STEPS = 1000
+"""Steps timed per baseline repeat in the full mode (scaled to the run's 3000)."""
 SCENARIO = "fig9_step"
 REF_RTOL, REF_ATOL = 1e-10, 1e-14
 LADDER = [10.0 ** (-k / 2) for k in range(8, 25)]  # rtol 1e-4 ... 1e-12, half decades
@@ -598,12 +605,13 @@ def bench_batch(cfg, quick, log, sampled):
         last["result"] = simulate_batch(cfg, cases, solver=solver)
         ours_times.append(time.perf_counter() - t0)
 
-    def bracketed(baseline, scale=1.0):
-        """Times of 3 repeats of ``baseline`` (x ``scale``) and their ratios to the mean of
-        our two times around each (ours is timed once more first, right before)."""
+    def bracketed(baseline, scale=1.0, repeats=BASELINE_REPEATS):
+        """Times of ``repeats`` repeats of ``baseline`` (x ``scale``) and their ratios to
+        the mean of our two times around each (ours is timed once more first, right
+        before)."""
         times, ratios = [], []
         ours()
-        for _ in range(3):
+        for _ in range(repeats):
             t0 = time.perf_counter()
             baseline()
             times.append(time.perf_counter() - t0)
@@ -629,44 +637,60 @@ def bench_batch(cfg, quick, log, sampled):
     y_ours = ours_final_states(P, Y, S, cols, n_steps, sampled)
 
     # Baseline A: vectorised NumPy RK4 over the same N runs. Fixed-step RK4 costs exactly
-    # steps x (cost of one step), so in quick mode fewer steps are timed and scaled.
-    np_steps = 300 if quick else n_steps
+    # steps x (cost of one step), so the baselines are timed over a third of the steps
+    # (quick mode: a tenth) and scaled: shorter repeats, each bracketed by our calls, and
+    # more of them (see BASELINE_REPEATS). The full mode also times one full-length repeat,
+    # bracketed the same way: the check that the scaling holds.
+    base_steps = 300 if quick else BASELINE_STEPS
+    scale = n_steps / base_steps
     Pn, Yn = P.T.copy(), Y.T.copy()  # (N, N_PARAMS), (N, 16)
     baselines.rk4_numpy(Yn[:16], Pn[:16], 2, DT, sampled=sampled)  # warm-up
     times_np, ratios_np = bracketed(
-        lambda: baselines.rk4_numpy(Yn, Pn, np_steps, DT, sampled=sampled), n_steps / np_steps)
+        lambda: baselines.rk4_numpy(Yn, Pn, base_steps, DT, sampled=sampled), scale)
     t_np = float(np.median(times_np))
-    t_np_full = t_np * n_steps / np_steps
-    y_np = baselines.rk4_numpy(Yn[cols], Pn[cols], n_steps, DT, sampled=sampled)
-    d_np, d_np_zero = rel_diff_runs(y_np, y_ours)
-    res.update(numpy_timed_steps=np_steps, numpy_s_measured=t_np, numpy_times_s=times_np,
+    t_np_full = t_np * scale
+    res.update(numpy_timed_steps=base_steps, numpy_s_measured=t_np, numpy_times_s=times_np,
                numpy_s=t_np_full, numpy_runs_per_s=N / t_np_full,
                numpy_speedup=float(np.median(ratios_np)), numpy_speedup_per_repeat=ratios_np,
-               numpy_speedup_raw=t_np_full / t_raw,
-               numpy_max_rel_diff=d_np, numpy_max_abs_diff_noise_states=d_np_zero)
-    log(f"    numpy: {np_steps} steps in {t_np:.3f} s -> {t_np_full:.2f} s for {n_steps}; "
-        f"ratios to ours around it {', '.join(f'{r:.1f}' for r in ratios_np)}; "
-        f"final states vs ours: max rel diff {d_np:.2e}  [load {load1()}]")
+               numpy_speedup_raw=t_np_full / t_raw)
+    log(f"    numpy: {base_steps} steps in {t_np:.3f} s (median of {len(times_np)}) -> "
+        f"{t_np_full:.2f} s for {n_steps}; ratios to ours around each: "
+        f"{', '.join(f'{r:.1f}' for r in ratios_np)}  [load {load1()}]")
+    if base_steps != n_steps and not quick:
+        times_full, ratio_full = bracketed(
+            lambda: baselines.rk4_numpy(Yn, Pn, n_steps, DT, sampled=sampled), repeats=1)
+        res.update(numpy_full_length_s=times_full[0],
+                   numpy_full_length_over_scaled=times_full[0] / t_np_full,
+                   numpy_speedup_full_length=ratio_full[0])
+        log(f"    numpy, one full-length repeat ({n_steps} steps): {times_full[0]:.2f} s, "
+            f"{times_full[0] / t_np_full:.3f} x the scaled median; its ratio to ours "
+            f"around it {ratio_full[0]:.1f}  [load {load1()}]")
+    y_np = baselines.rk4_numpy(Yn[cols], Pn[cols], n_steps, DT, sampled=sampled)
+    d_np, d_np_zero = rel_diff_runs(y_np, y_ours)
+    res.update(numpy_max_rel_diff=d_np, numpy_max_abs_diff_noise_states=d_np_zero)
+    log(f"    numpy final states ({len(cols)} runs, {n_steps} steps) vs ours: max rel diff "
+        f"{d_np:.2e}")
 
     res["jax"] = None
     if baselines.jax_available():
         import jax
 
-        f = baselines.make_jax_rk4(n_steps, DT, sampled=sampled)
+        f = baselines.make_jax_rk4(base_steps, DT, sampled=sampled)
         t0 = time.perf_counter()
         f(Yn, Pn)  # compile for this shape, excluded from the timing
         t_compile = time.perf_counter() - t0
-        jax_out = {}
-        times_jax, ratios_jax = bracketed(lambda: jax_out.update(y=f(Yn, Pn)))
-        t_jax = float(np.median(times_jax))
-        d_jax, d_jax_zero = rel_diff_runs(jax_out["y"][cols], y_ours)
+        times_jax, ratios_jax = bracketed(lambda: f(Yn, Pn), scale)
+        t_jax = float(np.median(times_jax)) * scale
+        y_jax = baselines.make_jax_rk4(n_steps, DT, sampled=sampled)(Yn[cols], Pn[cols])
+        d_jax, d_jax_zero = rel_diff_runs(np.asarray(y_jax), y_ours)
         res["jax"] = {"version": jax.__version__, "devices": [str(d) for d in jax.devices()],
-                      "compile_plus_first_run_s": t_compile}
+                      "compile_plus_first_run_s": t_compile, "timed_steps": base_steps}
         res.update(jax_s=t_jax, jax_times_s=times_jax, jax_runs_per_s=N / t_jax,
                    jax_speedup=float(np.median(ratios_jax)), jax_speedup_per_repeat=ratios_jax,
                    jax_speedup_raw=t_jax / t_raw,
                    jax_max_rel_diff=d_jax, jax_max_abs_diff_noise_states=d_jax_zero)
-        log(f"    jax: {t_jax:.3f} s; ratios to ours around it "
+        log(f"    jax: {base_steps} steps, median {t_jax / scale:.3f} s -> {t_jax:.2f} s for "
+            f"{n_steps}; ratios to ours around each "
             f"{', '.join(f'{r:.1f}' for r in ratios_jax)}; final states vs ours: max rel "
             f"diff {d_jax:.2e}  [load {load1()}]")
     else:
@@ -1025,7 +1049,9 @@ def main(argv=None):
                             if b['numpy_timed_steps'] != b['steps'] else ""),
              f"{b['numpy_s']:.2f} s", f"{b['numpy_runs_per_s']:.0f}",
              f"{b['numpy_speedup']:.1f}", ""),
-            ("jax vmap+jit RK4 (CPU, f64)" if b.get("jax_s") is not None else "jax",
+            (("jax vmap+jit RK4 (CPU, f64)" + (f", {b['numpy_timed_steps']} steps, scaled"
+                                                if b['numpy_timed_steps'] != b['steps'] else ""))
+             if b.get("jax_s") is not None else "jax",
              fmt(b.get("jax_s"), " s"),
              f"{b['jax_runs_per_s']:.0f}" if b.get("jax_runs_per_s") else "n/a",
              fmt(b.get("jax_speedup"), "", 3), f"{b['load_end']}"),
@@ -1040,13 +1066,18 @@ def main(argv=None):
         "headline; the baselines hold the voltage too), then continuous control")
     print_table(log, ("method", "time", "runs/s", "t / t_ours", "load"), rows,
                 (46, 11, 10, 12, 8))
-    log("  t / t_ours: for the baselines, the median over their 3 repeats of each repeat's "
+    log(f"  t / t_ours: for the baselines, the median over their {BASELINE_REPEATS} repeats "
+        "of each repeat's "
         "time over the mean of our two simulate_batch calls around it (the speedup of ours; "
         "not the ratio of the median times shown); for our rows, time over our median")
     log(f"  one thread, per run and step (sampled): block kernel "
         f"{vec['ns_per_run_step_block']:.1f} ns, single-run kernel "
         f"{vec['ns_per_run_step_single']:.1f} ns ({vec['block_gain']:.2f}x)")
     for label, b in (("sampled", batch), ("continuous", batch_cont)):
+        if b.get("numpy_full_length_s") is not None:
+            log(f"  numpy, one full-length repeat ({label}): {b['numpy_full_length_s']:.2f} s, "
+                f"{b['numpy_full_length_over_scaled']:.3f} x the scaled median, ratio to ours "
+                f"around it {b['numpy_speedup_full_length']:.1f}")
         log(f"  final states of {b['checked_runs']} runs vs ours ({label}): numpy "
             f"{b['numpy_max_rel_diff']:.1e}, jax {fmt(b.get('jax_max_rel_diff'))}")
 
