@@ -406,12 +406,23 @@ def bench_single_sampled(cfg, quick, log):
     if err_tuned <= err_ours:
         cands.append((t_sp_tuned, "first_step = dt"))
     t_best, best_variant = min(cands)
+    # Ours again after the scipy baselines (about 7 s later), the time being the median of
+    # both sets: 9 back-to-back calls of 2 ms sample one instant of a VM whose speed
+    # changes by up to 2.4x for seconds at a time. (Since the commit after 9b9cd68; before,
+    # one set: at 14:03 UTC on 2026-12-16 it gave 5.43 ms in a slow moment, while the same
+    # code took 2.2 ms in a separate process minutes later.)
+    t_before, times_before = t_ours, times_ours
+    _, times_after, _ = median_time(ours, repeats)
+    times_ours = times_before + times_after
+    t_ours = float(np.median(times_ours))
     la1 = load1()
     log(f"    scipy ZOH ({n} solve_ivp calls, rtol {rtol:.0e}): {t_sp:.3f} s, "
-        f"first_step=dt {t_sp_tuned:.3f} s  [load {la1}]")
+        f"first_step=dt {t_sp_tuned:.3f} s; ours after it {np.median(times_after) * 1e3:.2f} "
+        f"ms, median of both sets {t_ours * 1e3:.2f} ms  [load {la1}]")
     return {
         "duration_s": SINGLE_DURATION, "samples": n, "dt": DT,
-        "ours_s": t_ours, "ours_times_s": times_ours,
+        "ours_s": t_ours, "ours_times_s": times_ours, "ours_before_scipy_s": t_before,
+        "ours_after_scipy_s": float(np.median(times_after)),
         "ours_ms_per_simulated_s": 1e3 * t_ours / SINGLE_DURATION,
         "ours_rhs_evaluations": 4 * n,
         "ours_error": err_ours,
