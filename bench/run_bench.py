@@ -408,7 +408,7 @@ def bench_single_sampled(cfg, quick, log):
     t_best, best_variant = min(cands)
     # Ours again after the scipy baselines (about 7 s later), the time being the median of
     # both sets: 9 back-to-back calls of 2 ms sample one instant of a VM whose speed
-    # changes by up to 2.4x for seconds at a time. (Since the commit after 9b9cd68; before,
+    # changes by up to 2.4x for seconds at a time. (Since commit 6b48608; until 3fe1254,
     # one set: at 14:03 UTC on 2026-12-16 it gave 5.43 ms in a slow moment, while the same
     # code took 2.2 ms in a separate process minutes later.)
     t_before, times_before = t_ours, times_ours

@@ -750,7 +750,8 @@ def _dopri5_single(y0, p, spec, i, n_samples, dt, sampled, rtol, atol, out, ext)
 
 
 def run_batch(y0, p, spec, n_samples, dt, substeps, sampled, ctl, method, rtol, atol, out):
-    """Integrate N independent runs in parallel (both cores) and write their indices.
+    """Integrate N independent runs in parallel (``numba.get_num_threads()`` threads, see
+    :mod:`ambrotor.scheduling`) and write their indices.
 
     Parameters
     ----------

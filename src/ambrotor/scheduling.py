@@ -26,7 +26,8 @@ ranges are large (few hand-outs), the last ones a single item (a short tail)."""
 
 def thread_count() -> int:
     """Threads a batch uses: numba's setting (``NUMBA_NUM_THREADS``,
-    ``numba.set_num_threads``), so one knob controls every parallel part of the package."""
+    ``numba.set_num_threads``), so one knob controls every parallel part of the package.
+    (Reading it starts numba's own thread pool, which then sits idle: harmless.)"""
     return numba.get_num_threads()
 
 
@@ -49,7 +50,8 @@ def run_guided(work: Callable[[int, int], None], n_items: int, threads: int | No
     Notes
     -----
     An exception raised by ``work`` in any thread is re-raised here, after every thread
-    has stopped taking new ranges.
+    has finished its range in hand and stopped taking new ones; where several threads
+    raised, the first the caller sees is raised, the others' named in its notes.
     """
     if n_items <= 0:
         return
@@ -83,8 +85,19 @@ def run_guided(work: Callable[[int, int], None], n_items: int, threads: int | No
         helpers = [pool.submit(worker) for _ in range(threads - 1)]
         try:
             worker()
-        finally:
-            errors = [f.exception() for f in helpers]
-    for err in errors:
-        if err is not None:
-            raise err
+        except BaseException as err:
+            for other in (f.exception() for f in helpers):
+                if other is not None:
+                    _note(err, other)
+            raise
+        errors = [err for err in (f.exception() for f in helpers) if err is not None]
+    if errors:
+        for other in errors[1:]:
+            _note(errors[0], other)
+        raise errors[0]
+
+
+def _note(err: BaseException, other: BaseException) -> None:
+    """Name ``other``, raised in another thread of the same call, in ``err``'s notes."""
+    if hasattr(err, "add_note"):  # Python >= 3.11
+        err.add_note(f"another batch thread raised too: {other!r}")
