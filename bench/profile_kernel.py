@@ -4,6 +4,7 @@ Usage::
 
     python bench/profile_kernel.py            # sampled controller, 480 runs, one thread
     python bench/profile_kernel.py --continuous --runs 960
+    python bench/profile_kernel.py --single --repeats 300   # the single run (simulate)
 
 This VM exposes no hardware counters, but ``perf record -e cpu-clock`` samples the
 instruction pointer on a timer. numba's compiled code has no symbols for perf, so the
@@ -50,8 +51,8 @@ def mapping_end(addr: int) -> int:
     return 0
 
 
-def child(runs: int, sampled: bool, repeats: int, out: Path) -> None:
-    """Run the batch, then write the compiled functions' addresses and code into ``out``."""
+def child(runs: int, sampled: bool, repeats: int, out: Path, single: bool = False) -> None:
+    """Run the batch (or the single run), then write the compiled functions' addresses and code into ``out``."""
     import numba
     import numpy as np
 
@@ -59,20 +60,31 @@ def child(runs: int, sampled: bool, repeats: int, out: Path) -> None:
     from ambrotor import integrate, metrics
     from ambrotor.cases import pack_cases
     from ambrotor.models import rotor
-    from ambrotor.simulate import Solver, simulate_arrays
+    from ambrotor.simulate import Solver, simulate, simulate_arrays
 
     numba.set_num_threads(1)
-    packed = pack_cases(ambrotor.load_preset("l75"), {
-        "scenario": "step", "amplitude": np.geomspace(1e-6, 2e-4, runs), "duration": DURATION})
+    config = ambrotor.load_preset("l75")
     solver = Solver(method="rk4", dt=DT, sampled=sampled)
-    simulate_arrays(packed.p, packed.y0, packed.spec, solver)  # compiles
+    if single:
+        # the single run of the benchmark's headline: 1 s, time series kept
+        def call():
+            simulate(config, "fig9_step", duration=1.0, solver=solver)
+        runs, steps = 1, round(1.0 / DT)
+    else:
+        packed = pack_cases(config, {"scenario": "step", "amplitude": np.geomspace(
+            1e-6, 2e-4, runs), "duration": DURATION})
+
+        def call():
+            simulate_arrays(packed.p, packed.y0, packed.spec, solver)
+        steps = round(DURATION / DT)
+    call()  # compiles
     t0 = time.perf_counter()
     for _ in range(repeats):
-        simulate_arrays(packed.p, packed.y0, packed.spec, solver)
-    steps = round(DURATION / DT)
+        call()
     per_step = (time.perf_counter() - t0) / repeats / runs / steps * 1e9
     print(f"{per_step:.1f} ns per run and step (one thread, under perf)", flush=True)
-    kernels = [integrate._rk4_blocks, integrate._rk4_fixed_block,
+    kernels = [integrate._rk4_columns_base, integrate._rk4_single,
+               integrate._rk4_blocks, integrate._rk4_fixed_block,
                integrate._rk4_block_kernel, integrate._rk4_step, integrate._stage,
                integrate._update, integrate._measure, metrics.finalize,
                rotor.control_voltages_flat_call, rotor.control_voltages_per_axis_call]
@@ -129,16 +141,19 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=480, help="runs per call (default 480)")
     ap.add_argument("--repeats", type=int, default=10, help="profiled calls (default 10)")
     ap.add_argument("--continuous", action="store_true", help="continuous control")
+    ap.add_argument("--single", action="store_true",
+                    help="the single run (simulate, 1 s, series kept) instead of the batch")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        child(args.runs, not args.continuous, args.repeats, Path(args.child))
+        child(args.runs, not args.continuous, args.repeats, Path(args.child), args.single)
         return 0
     with tempfile.TemporaryDirectory(prefix="ambrotor-prof-") as tmp:
         tmp = Path(tmp)
         env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp / "cache")}
         cmd = [sys.executable, __file__, "--child", str(tmp), "--runs", str(args.runs),
-               "--repeats", str(args.repeats)] + (["--continuous"] if args.continuous else [])
+               "--repeats", str(args.repeats)] + (["--continuous"] if args.continuous else []) \
+            + (["--single"] if args.single else [])
         subprocess.run(["perf", "record", "-q", "-e", "cpu-clock", "-F", "4000", "-o",
                         str(tmp / "perf.data"), "--"] + cmd, env=env, check=True)
         script = subprocess.run(["perf", "script", "-i", str(tmp / "perf.data"), "-F", "ip,sym"],
