@@ -20,7 +20,7 @@ How the code is compiled (it decides both the speed and the compile time):
   step, the right-hand side inlined once in the loop over the stages) and :func:`_stage`
   (one evaluation, for DOPRI5), each shared by the kernels of one block width (numba
   compiles :func:`_rk4_step` for n = 1 and for n = BLOCK: the single run needs its
-  straight-line copy); the metrics update and the controller outside the stages are
+  straight-line copy, which it inlines into its sample loop, :func:`_rk4_core`); the metrics update and the controller outside the stages are
   functions of their own too, and so is the controller's short product for blocks whose
   runs all have per-axis gains (:func:`_control`; the stages call it too). Inlining them
   into every kernel multiplied the compile time (minutes) without making a run faster;
@@ -159,6 +159,10 @@ def _rk4_step(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp
         ph1[j] = ph3[j]
 
 
+_rk4_step_inline = njit(**{**JIT_KERNEL, "inline": "always"})(_rk4_step.py_func)
+""":func:`_rk4_step` inlined (into the single-run kernel)."""
+
+
 @njit(**JIT_KERNEL)
 def _stage(phase, y, p, meas, u, sampled, per_axis, dy, n, ext):
     """One right-hand-side evaluation of a block of ``n`` runs (the controller too, unless
@@ -288,14 +292,18 @@ RK4_WEIGHT = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 
 
 @njit(**JIT_INLINE)
-def _rk4_core(y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u,
-              work, ext):
+def _rk4_core(step_fn, y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y,
+              rec_u, work, ext):
     """Fixed-step RK4 of a block of ``n`` runs on flattened arrays (see rk4_block).
 
-    The sample loop around :func:`_rk4_step` (the physics, called once per step): the
-    sampled controller, sensor errors, metrics and recording once per sample. Inlined into
-    the single-run and block kernels. ``ext``: the state layout, a constant (see
-    :func:`_rk4_step`).
+    The sample loop around ``step_fn`` (one RK4 step, the physics): the sampled
+    controller, sensor errors, metrics and recording once per sample. Inlined into the
+    single-run and block kernels, which pass the step: the block kernel calls
+    :func:`_rk4_step`, compiled on its own; the single run inlines it
+    (:data:`_rk4_step_inline`), because at n = 1 the call itself, about 80 words of
+    arguments per step, was a measurable share (single-run A/B 0.943, indices identical;
+    the block kernel's compilation and speed unchanged, 0.993). ``ext``: the state layout,
+    a constant (see :func:`_rk4_step`).
     """
     h = dt / substeps
     # work (see _rk4_work): separate arrays, so that the compiler can tell them apart and
@@ -341,8 +349,8 @@ def _rk4_core(y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y, 
             if step % PHASE_RESYNC == 0:
                 unbalance_phase_flat(step * h, p, ph1, n)
             step += 1
-            _rk4_step(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp,
-                      frozen, n, ext)
+            step_fn(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp,
+                    frozen, n, ext)
         if recording and not sampled:
             _control(per_axis, ph1, y, p, meas, u, n, ext)
         t1 = (i + 1) * dt
@@ -450,16 +458,16 @@ def _rk4_work(n, ns):
 def _rk4_single(y, p, spec, acc, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u, work,
                 ext):
     """:func:`_rk4_core` for one run (flat arrays); no reference counting (see _jit)."""
-    _rk4_core(y, p, spec, acc, 1, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u, work,
-              ext)
+    _rk4_core(_rk4_step_inline, y, p, spec, acc, 1, n_samples, dt, substeps, sampled, ctl,
+              rec_y, rec_u, work, ext)
 
 
 @njit(**JIT_KERNEL)
 def _rk4_block_kernel(y, p, spec, acc, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u,
                       work, ext):
     """:func:`_rk4_core` for a block of exactly BLOCK runs (rec_y, rec_u: empty)."""
-    _rk4_core(y, p, spec, acc, BLOCK, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u,
-              work, ext)
+    _rk4_core(_rk4_step, y, p, spec, acc, BLOCK, n_samples, dt, substeps, sampled, ctl,
+              rec_y, rec_u, work, ext)
 
 
 @njit(**JIT_INLINE)
