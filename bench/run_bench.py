@@ -54,7 +54,7 @@ SINGLE_DURATION = 1.0
 BATCH_DURATION = 0.3
 BASELINE_REPEATS = 9
 """Repeats of each batch baseline, each bracketed by two of our calls (median of the
-per-repeat ratios). Until commit 9b9cd68: 3 repeats of all 3000 steps, 16-19 s each, whose
+per-repeat ratios). Until commit 3fe1254: 3 repeats of all 3000 steps, 16-19 s each, whose
 ratios spread over up to 30 % within one run (the VM drifted during a repeat, unseen by
 our 0.6 s calls around it)."""
 BASELINE_STEPS = 1000
@@ -1060,8 +1060,8 @@ def main(argv=None):
                             if b['numpy_timed_steps'] != b['steps'] else ""),
              f"{b['numpy_s']:.2f} s", f"{b['numpy_runs_per_s']:.0f}",
              f"{b['numpy_speedup']:.1f}", ""),
-            (("jax vmap+jit RK4 (CPU, f64)" + (f", {b['numpy_timed_steps']} steps, scaled"
-                                                if b['numpy_timed_steps'] != b['steps'] else ""))
+            (("jax vmap+jit RK4 (CPU, f64)" + (f", {b['jax']['timed_steps']} steps, scaled"
+                                                if b['jax']['timed_steps'] != b['steps'] else ""))
              if b.get("jax_s") is not None else "jax",
              fmt(b.get("jax_s"), " s"),
              f"{b['jax_runs_per_s']:.0f}" if b.get("jax_runs_per_s") else "n/a",

@@ -20,9 +20,10 @@ How the code is compiled (it decides both the speed and the compile time):
   step, the right-hand side inlined once in the loop over the stages) and :func:`_stage`
   (one evaluation, for DOPRI5), each shared by the kernels of one block width (numba
   compiles :func:`_rk4_step` for n = 1 and for n = BLOCK: the single run needs its
-  straight-line copy, which it inlines into its sample loop, :func:`_rk4_core`); the metrics update and the controller outside the stages are
-  functions of their own too, and so is the controller's short product for blocks whose
-  runs all have per-axis gains (:func:`_control`; the stages call it too). Inlining them
+  straight-line copy, which it inlines into its sample loop, :func:`_rk4_core`); the
+  metrics update and the controller outside the stages are functions of their own too,
+  and so is the controller's short product for blocks whose runs all have per-axis gains
+  (:func:`_control`; the stages call it too). Inlining them
   into every kernel multiplied the compile time (minutes) without making a run faster;
 * the kernels run without the numba runtime (``_jit.JIT_KERNEL``): no reference counting
   of the arrays passed around, so their callers allocate the work arrays, each a separate
