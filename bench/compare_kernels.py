@@ -5,6 +5,7 @@ Usage::
     python bench/compare_kernels.py c17f08d HEAD             # continuous control
     python bench/compare_kernels.py c17f08d HEAD --sampled   # the sampled controller
     python bench/compare_kernels.py HEAD WORKTREE            # WORKTREE: the files on disk
+    python bench/compare_kernels.py HEAD WORKTREE --single --pairs 1000  # single runs
 
 This machine's timings drift by up to 2x between processes and over minutes, more than a
 kernel change usually gains, so two separate benchmark runs cannot tell the versions
@@ -15,6 +16,9 @@ into one interpreter, each with its own numba cache, and short timed calls of
 Printed: ns per run and step of each (min and median), the median of the per-pair time
 ratios B/A, and the largest relative difference of their indices. One numba thread by
 default (``--threads``), so that the two cores do not share the work unevenly.
+``--single``: the benchmark's single run instead (``simulate`` of the preset's
+``fig9_step``, 1 s, sampled controller, recorded), packing included; compared are the
+recorded states (largest difference relative to each state's largest magnitude).
 """
 
 from __future__ import annotations
@@ -58,6 +62,8 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=512, help="runs per call (default 512)")
     ap.add_argument("--pairs", type=int, default=15, help="timed pairs (default 15)")
     ap.add_argument("--threads", type=int, default=1, help="numba threads (default 1)")
+    ap.add_argument("--single", action="store_true",
+                    help="time the benchmark's single run (simulate, 1 s) instead")
     args = ap.parse_args(argv)
 
     import numba
@@ -83,13 +89,20 @@ def main(argv=None) -> int:
             def call(sim=sim, packed=packed, solver=solver):
                 return sim.simulate_arrays(packed.p, packed.y0, packed.spec, solver)
 
+            if args.single:
+                def call(sim=sim, cfg=amb.load_preset("l75")):
+                    return sim.simulate(cfg, "fig9_step", duration=1.0, sampled=True).states
+
             t0 = time.perf_counter()
             out = call()  # compiles (empty cache) or loads
             print(f"{label}: {getattr(args, 'rev_' + label)} ready in "
                   f"{time.perf_counter() - t0:.1f} s", flush=True)
             calls.append((label, call, out))
         ia, ib = calls[0][2], calls[1][2]
-        rel = np.abs(ia - ib) / np.maximum(np.abs(ia), 1e-300)
+        if args.single:  # states: relative to each state's largest magnitude
+            rel = np.abs(ia - ib) / np.maximum(np.abs(ia).max(axis=0), 1e-300)
+        else:
+            rel = np.abs(ia - ib) / np.maximum(np.abs(ia), 1e-300)
         times = {"a": [], "b": []}
         for k in range(args.pairs):
             for label, call, _ in (calls if k % 2 == 0 else calls[::-1]):
@@ -98,11 +111,17 @@ def main(argv=None) -> int:
                 times[label].append(time.perf_counter() - t0)
         per_step = 1e9 / (args.runs * n_steps)
         for label in ("a", "b"):
-            t = np.array(times[label]) * per_step
-            print(f"{label}: min {t.min():.1f} ns, median {np.median(t):.1f} ns per run and step")
+            if args.single:
+                t = np.array(times[label]) * 1e3
+                print(f"{label}: min {t.min():.3f} ms, median {np.median(t):.3f} ms per run")
+            else:
+                t = np.array(times[label]) * per_step
+                print(f"{label}: min {t.min():.1f} ns, median {np.median(t):.1f} ns per run "
+                      "and step")
         ratio = np.array(times["b"]) / np.array(times["a"])
+        compared = "states" if args.single else "indices"
         print(f"b/a per pair: median {np.median(ratio):.3f} (min {ratio.min():.3f}, "
-              f"max {ratio.max():.3f}); indices: max relative difference "
+              f"max {ratio.max():.3f}); {compared}: max relative difference "
               f"{np.nanmax(np.where(np.isnan(ia) & np.isnan(ib), 0.0, rel)):.1e}")
     finally:
         shutil.rmtree(work, ignore_errors=True)
