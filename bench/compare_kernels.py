@@ -18,7 +18,8 @@ ratios B/A, and the largest relative difference of their indices. One numba thre
 default (``--threads``), so that the two cores do not share the work unevenly.
 ``--single``: the benchmark's single run instead (``simulate`` of the preset's
 ``fig9_step``, 1 s, sampled controller, recorded), packing included; compared are the
-recorded states (largest difference relative to each state's largest magnitude).
+recorded states (the benchmark's scaled error: largest difference relative to each
+state's largest magnitude, states holding only round-off left out).
 """
 
 from __future__ import annotations
@@ -35,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / "bench"))
 
 
 def extract(rev: str, name: str, into: Path) -> None:
@@ -99,8 +101,11 @@ def main(argv=None) -> int:
                   f"{time.perf_counter() - t0:.1f} s", flush=True)
             calls.append((label, call, out))
         ia, ib = calls[0][2], calls[1][2]
-        if args.single:  # states: relative to each state's largest magnitude
-            rel = np.abs(ia - ib) / np.maximum(np.abs(ia).max(axis=0), 1e-300)
+        if args.single:  # states: the benchmark's scaled error (states holding only
+            #              round-off left out, see accuracy.active_state_mask)
+            from accuracy import scaled_error
+
+            rel = np.array(scaled_error(ib, ia, np.abs(ia).max(axis=0)))
         else:
             rel = np.abs(ia - ib) / np.maximum(np.abs(ia), 1e-300)
         times = {"a": [], "b": []}

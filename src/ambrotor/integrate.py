@@ -134,8 +134,11 @@ def _rk4_step(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp
             c = RK4_NODE[stage] * h
             w = RK4_WEIGHT[stage - 1] * h
             for j in range(size):
-                ytmp[j] = y[j] + c * kst[j]
-                incr[j] = incr[j] + w * kst[j] if stage > 1 else w * kst[j]
+                # (k read once: the compiler cannot tell that the store to ytmp leaves
+                # kst unchanged, and would load it again)
+                k = kst[j]
+                ytmp[j] = y[j] + c * k
+                incr[j] = incr[j] + w * k if stage > 1 else w * k
         # phases of the stage: rows of ph (start, half and end of the step)
         row = 4 * n * (0 if stage == 0 else (1 if stage < 3 else 2))
         for j in range(4 * n):
@@ -210,6 +213,20 @@ def _control(per_axis, phase, y, p, meas, u, n, ext):
     per-axis gains (``per_axis``, :func:`~ambrotor.models.rotor.per_axis_gains`)."""
     if per_axis:
         control_voltages_per_axis_call(phase, y, p, meas, u, n, ext)
+    else:
+        control_voltages_flat_call(phase, y, p, meas, u, n, ext)
+
+
+_control_per_axis_inline = njit(**JIT_INLINE)(control_voltages_per_axis_call.py_func)
+
+
+@njit(**JIT_INLINE)
+def _control_inline(per_axis, phase, y, p, meas, u, n, ext):
+    """:func:`_control` with the per-axis product inlined: the single run's sampled
+    controller, where the call of the compiled product (about 40 words of arguments for 16
+    products) took 7 % of the run (bench/profile_kernel.py --single)."""
+    if per_axis:
+        _control_per_axis_inline(phase, y, p, meas, u, n, ext)
     else:
         control_voltages_flat_call(phase, y, p, meas, u, n, ext)
 
@@ -293,18 +310,20 @@ RK4_WEIGHT = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 
 
 @njit(**JIT_INLINE)
-def _rk4_core(step_fn, y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl, rec_y,
-              rec_u, work, ext):
+def _rk4_core(step_fn, sample_control, y, p, spec, acc, n, n_samples, dt, substeps, sampled,
+              ctl, rec_y, rec_u, work, ext):
     """Fixed-step RK4 of a block of ``n`` runs on flattened arrays (see rk4_block).
 
     The sample loop around ``step_fn`` (one RK4 step, the physics): the sampled
     controller, sensor errors, metrics and recording once per sample. Inlined into the
-    single-run and block kernels, which pass the step: the block kernel calls
-    :func:`_rk4_step`, compiled on its own; the single run inlines it
-    (:data:`_rk4_step_inline`), because at n = 1 the call itself, about 80 words of
-    arguments per step, was a measurable share (single-run A/B 0.943, indices identical;
-    the block kernel's compilation and speed unchanged, 0.993). ``ext``: the state layout,
-    a constant (see :func:`_rk4_step`).
+    single-run and block kernels, which pass the step and the sampled controller
+    (``sample_control``): the block kernel calls :func:`_rk4_step` and :func:`_control`,
+    compiled on their own; the single run inlines both (:data:`_rk4_step_inline`,
+    :func:`_control_inline`), because at n = 1 a call itself, about 80 words of arguments
+    per step and 40 per sample, was a measurable share (single-run A/B 0.943 for the step,
+    indices identical, the block kernel's compilation and speed unchanged, 0.993; 0.959
+    for the controller with the once-read stage derivative of :func:`_rk4_step`, states
+    identical). ``ext``: the state layout, a constant (see :func:`_rk4_step`).
     """
     h = dt / substeps
     # work (see _rk4_work): separate arrays, so that the compiler can tell them apart and
@@ -341,7 +360,7 @@ def _rk4_core(step_fn, y, p, spec, acc, n, n_samples, dt, substeps, sampled, ctl
                     u[j] = u_next[j]
             # (without a delay straight into the held voltages: no copy, 3-14 % less time
             # per run and step in the batch, two A/B comparisons)
-            _control(per_axis, ph1, y, p, meas, u_next if delayed else u, n, ext)
+            sample_control(per_axis, ph1, y, p, meas, u_next if delayed else u, n, ext)
         for k in range(n):
             # 0 for runs that finished or touched down: their state stays frozen, so no
             # NaN of theirs reaches a neighbour.
@@ -459,16 +478,16 @@ def _rk4_work(n, ns):
 def _rk4_single(y, p, spec, acc, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u, work,
                 ext):
     """:func:`_rk4_core` for one run (flat arrays); no reference counting (see _jit)."""
-    _rk4_core(_rk4_step_inline, y, p, spec, acc, 1, n_samples, dt, substeps, sampled, ctl,
-              rec_y, rec_u, work, ext)
+    _rk4_core(_rk4_step_inline, _control_inline, y, p, spec, acc, 1, n_samples, dt, substeps,
+              sampled, ctl, rec_y, rec_u, work, ext)
 
 
 @njit(**JIT_KERNEL)
 def _rk4_block_kernel(y, p, spec, acc, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u,
                       work, ext):
     """:func:`_rk4_core` for a block of exactly BLOCK runs (rec_y, rec_u: empty)."""
-    _rk4_core(_rk4_step, y, p, spec, acc, BLOCK, n_samples, dt, substeps, sampled, ctl,
-              rec_y, rec_u, work, ext)
+    _rk4_core(_rk4_step, _control, y, p, spec, acc, BLOCK, n_samples, dt, substeps,
+              sampled, ctl, rec_y, rec_u, work, ext)
 
 
 @njit(**JIT_INLINE)
