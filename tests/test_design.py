@@ -184,3 +184,36 @@ def test_zero_gains_leave_the_open_loop_pole(l75):
     pos = d.open_loop_poles[d.open_loop_poles.real > 0]
     assert pos.size == 1
     _assert_same_poles(d.unstable_poles, np.concatenate([[0.0], pos]), rtol=1e-10)
+
+
+def test_designs_are_cached_by_content(l75):
+    """design_controller returns the one design of a configuration's content: the same
+    object for an equal configuration (a copy too), a new design when a value changes,
+    read-only arrays, and the same numbers as designing afresh."""
+    from ambrotor.control.design import design_controller_uncached
+
+    placed = l75.replace(control={"gains": None, "overshoot": 0.1, "settling_time": 0.1})
+    d = design_controller(placed)
+    assert design_controller(placed.replace()) is d
+    fresh = design_controller_uncached(placed)
+    np.testing.assert_array_equal(d.gains, fresh.gains)
+    np.testing.assert_array_equal(d.matrix, fresh.matrix)
+    other = design_controller(placed.replace(control={"settling_time": 0.2}))
+    assert other is not d
+    assert not np.allclose(other.gains, d.gains)
+    for arr in (d.gains, d.matrix, d.closed_loop_poles, d.open_loop_poles, *d.plant):
+        with pytest.raises(ValueError, match="read-only"):
+            arr[0] = 0.0
+
+
+def test_design_cache_keeps_the_most_recent(l75):
+    """The cache holds DESIGN_CACHE_SIZE designs: the least recently used one goes."""
+    from ambrotor.control import design as design_module
+
+    first = design_controller(l75.replace(control={"gains": [1.0e7, 2.0e5, 3.0e3, -80.0]}))
+    for k in range(design_module.DESIGN_CACHE_SIZE):
+        design_controller(l75.replace(control={"gains": [1.0e7, 2.0e5, 3.0e3, -float(k)]}))
+    assert len(design_module._designs) == design_module.DESIGN_CACHE_SIZE
+    again = design_controller(l75.replace(control={"gains": [1.0e7, 2.0e5, 3.0e3, -80.0]}))
+    assert again is not first
+    np.testing.assert_array_equal(again.gains, first.gains)

@@ -9,7 +9,9 @@ sign is flipped here, once.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
@@ -17,8 +19,8 @@ from ..linear import augmented_bearing_plant
 from ..magnet import MagnetConstants, magnet_constants
 
 __all__ = [
-    "ControllerDesign", "dominant_poles", "design_controller", "closed_loop_poles",
-    "axis_gain_matrix", "modal_gain_matrix", "rotor_closed_loop_poles",
+    "ControllerDesign", "dominant_poles", "design_controller", "design_controller_uncached",
+    "closed_loop_poles", "axis_gain_matrix", "modal_gain_matrix", "rotor_closed_loop_poles",
 ]
 
 
@@ -150,7 +152,46 @@ def _ackermann(A, B, c):
     return gains, requested, zeta, omega_n
 
 
+DESIGN_CACHE_SIZE = 32
+"""Designs kept by :func:`design_controller` (the most recently used)."""
+_designs: OrderedDict = OrderedDict()
+_designs_lock = threading.Lock()
+
+
+def _read_only(design: ControllerDesign) -> ControllerDesign:
+    """``design`` with its arrays made read-only (a cached design is shared by callers)."""
+    for f in fields(design):
+        value = getattr(design, f.name)
+        for arr in (value if isinstance(value, tuple) else (value,)):
+            if isinstance(arr, np.ndarray):
+                arr.setflags(write=False)
+    return design
+
+
 def design_controller(config) -> ControllerDesign:
+    """The controller of a :class:`~ambrotor.config.MachineConfig`, designed once.
+
+    Designs are cached by the configuration's content (its JSON, about 8 us to write):
+    a machine designed again, as every single run, report section and CLI command does,
+    costs a look-up instead of the design (about 45 us for given gains, more for a
+    placement or LQR). The arrays of the returned design are read-only, since callers
+    share it. See :func:`design_controller_uncached` for the design itself.
+    """
+    key = config.model_dump_json()
+    with _designs_lock:
+        design = _designs.get(key)
+        if design is not None:
+            _designs.move_to_end(key)
+            return design
+    design = _read_only(design_controller_uncached(config))
+    with _designs_lock:
+        _designs[key] = design
+        while len(_designs) > DESIGN_CACHE_SIZE:
+            _designs.popitem(last=False)
+    return design
+
+
+def design_controller_uncached(config) -> ControllerDesign:
     """The controller of a :class:`~ambrotor.config.MachineConfig`.
 
     ``state_feedback``: gains given, or placed by Ackermann: with ``control.overshoot``
