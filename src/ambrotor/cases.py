@@ -205,8 +205,12 @@ def pack_cases(config, cases: dict, gains=None, design=None) -> PackedCases:
     if gain_columns and config.control.method not in ("state_feedback", "pid"):
         raise ConfigError(f"{gain_columns[0]}: per-axis gains apply to control.method = "
                           f"'state_feedback' or 'pid', not {config.control.method!r}")
-    col = {k: (_numeric(k, cases[k], n) if k in cases else
-               np.full(n, config_value(config, k, gains))) for k in CONFIG_KEYS}
+    # the base configuration's values, one row per key (for a single run, one array
+    # instead of 22 is a fifth of the packing's time)
+    base = np.repeat(np.array([config_value(config, k, gains) for k in CONFIG_KEYS])[:, None],
+                     n, axis=1)
+    col = {k: (_numeric(k, cases[k], n) if k in cases else base[row])
+           for row, k in enumerate(CONFIG_KEYS)}
     if "bearing.backup_clearance" not in cases and config.bearing.backup_clearance is None:
         col["bearing.backup_clearance"] = col["bearing.gap"].copy()
 
@@ -263,9 +267,9 @@ def pack_cases(config, cases: dict, gains=None, design=None) -> PackedCases:
     span0 = config.rotor.bearing_span
     scale = col["rotor.bearing_span"] / span0
     a0, b0, sa0, sb0 = config.rotor.distances
-    is_angle = np.isin(axis, ("theta", "phi"))
+    is_angle = (axis == "theta") | (axis == "phi")  # (np.isin's overhead, for 2 values)
     lever = np.where(is_angle, np.maximum(a0, b0) * scale, 1.0)
-    moved = np.isin(kind, ("step", "initial"))
+    moved = (kind == "step") | (kind == "initial")
     reach = np.abs(amplitude) * lever
     bad = moved & (reach >= clearance)
     if bad.any():

@@ -116,7 +116,8 @@ def derive_params(p):
 def n_states(p) -> int:
     """Rows of the state arrays of parameter columns ``p`` (N_PARAMS, ...): N_STATES_EXT if
     any run uses the exact coil model or a derivative filter, else N_STATES."""
-    extended = np.any(p[P_COIL_EXACT] != 0.0) or np.any(p[P_DERIV_RATE] > 0.0)
+    # (the methods, not np.any: a tenth of the time on the single run's one column)
+    extended = (p[P_COIL_EXACT] != 0.0).any() or (p[P_DERIV_RATE] > 0.0).any()
     return N_STATES_EXT if extended else N_STATES
 
 
