@@ -4,7 +4,7 @@ Usage::
 
     python bench/profile_kernel.py            # sampled controller, 480 runs, one thread
     python bench/profile_kernel.py --continuous --runs 960
-    python bench/profile_kernel.py --single --repeats 300   # the single run (simulate)
+    python bench/profile_kernel.py --single --repeats 400   # the single run (simulate)
 
 This VM exposes no hardware counters, but ``perf record -e cpu-clock`` samples the
 instruction pointer on a timer. numba's compiled code has no symbols for perf, so the
@@ -87,7 +87,8 @@ def child(runs: int, sampled: bool, repeats: int, out: Path, single: bool = Fals
                integrate._rk4_blocks, integrate._rk4_fixed_block,
                integrate._rk4_block_kernel, integrate._rk4_step, integrate._stage,
                integrate._update, integrate._measure, metrics.finalize,
-               rotor.control_voltages_flat_call, rotor.control_voltages_per_axis_call]
+               rotor.control_voltages_flat_call, rotor.control_voltages_per_axis_call,
+               rotor.local_displacements, rotor.unbalance_phase, integrate._rk4_work]
     found = {}
     for disp in kernels:
         for cres in disp.overloads.values():
