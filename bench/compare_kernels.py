@@ -83,17 +83,17 @@ def main(argv=None) -> int:
             amb = importlib.import_module(pkg)
             cases = importlib.import_module(pkg + ".cases")
             sim = importlib.import_module(pkg + ".simulate")
-            packed = cases.pack_cases(amb.load_preset("l75"), {
-                "scenario": "step", "amplitude": np.geomspace(1e-6, 2e-4, args.runs),
-                "duration": n_steps * 1e-4})
-            solver = sim.Solver(method="rk4", dt=1e-4, sampled=args.sampled)
-
-            def call(sim=sim, packed=packed, solver=solver):
-                return sim.simulate_arrays(packed.p, packed.y0, packed.spec, solver)
-
             if args.single:
                 def call(sim=sim, cfg=amb.load_preset("l75")):
                     return sim.simulate(cfg, "fig9_step", duration=1.0, sampled=True).states
+            else:
+                packed = cases.pack_cases(amb.load_preset("l75"), {
+                    "scenario": "step", "amplitude": np.geomspace(1e-6, 2e-4, args.runs),
+                    "duration": n_steps * 1e-4})
+                solver = sim.Solver(method="rk4", dt=1e-4, sampled=args.sampled)
+
+                def call(sim=sim, packed=packed, solver=solver):
+                    return sim.simulate_arrays(packed.p, packed.y0, packed.spec, solver)
 
             t0 = time.perf_counter()
             out = call()  # compiles (empty cache) or loads

@@ -190,7 +190,7 @@ def test_designs_are_cached_by_content(l75):
     """design_controller returns the one design of a configuration's content: the same
     object for an equal configuration (a copy too), a new design when a value changes,
     read-only arrays, and the same numbers as designing afresh."""
-    from ambrotor.control.design import design_controller_uncached
+    from ambrotor.control import design_controller_uncached
 
     placed = l75.replace(control={"gains": None, "overshoot": 0.1, "settling_time": 0.1})
     d = design_controller(placed)

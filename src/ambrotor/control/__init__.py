@@ -1,5 +1,9 @@
 """Controller design for the bearing axes."""
 
-from .design import ControllerDesign, design_controller, dominant_poles, rotor_closed_loop_poles
+from .design import (
+    ControllerDesign, design_controller, design_controller_uncached, dominant_poles,
+    rotor_closed_loop_poles,
+)
 
-__all__ = ["ControllerDesign", "design_controller", "dominant_poles", "rotor_closed_loop_poles"]
+__all__ = ["ControllerDesign", "design_controller", "design_controller_uncached",
+           "dominant_poles", "rotor_closed_loop_poles"]
