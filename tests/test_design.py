@@ -217,3 +217,50 @@ def test_design_cache_keeps_the_most_recent(l75):
     again = design_controller(l75.replace(control={"gains": [1.0e7, 2.0e5, 3.0e3, -80.0]}))
     assert again is not first
     np.testing.assert_array_equal(again.gains, first.gains)
+
+
+def test_cached_modal_design_is_immutable_and_uncached_is_fresh(l75):
+    """A modal design from the cache: read-only matrix, mode gains as tuples; the
+    uncached design is a new object with writable arrays."""
+    from ambrotor.control import design_controller_uncached
+
+    modal = l75.replace(control={"method": "modal", "gains": None, "overshoot": 0.1,
+                                 "settling_time": 0.1})
+    d = design_controller(modal)
+    assert set(d.mode_gains) == {"translation", "conical"}
+    assert all(isinstance(g, tuple) and len(g) == 4 for g in d.mode_gains.values())
+    with pytest.raises(ValueError, match="read-only"):
+        d.matrix[0, 0] = 0.0
+    fresh = design_controller_uncached(modal)
+    assert fresh is not d and fresh.matrix.flags.writeable
+    np.testing.assert_array_equal(fresh.matrix, d.matrix)
+    assert fresh.mode_gains == d.mode_gains
+
+
+def test_threads_missing_at_once_share_one_design(l75, monkeypatch):
+    """Two threads that miss the cache together (both inside the design, held there by a
+    barrier) return the same object: the first design stored wins."""
+    import threading
+
+    from ambrotor.control import design as design_module
+
+    config = l75.replace(control={"gains": [1.1e7, 2.1e5, 3.1e3, -70.0]})
+    barrier = threading.Barrier(2, timeout=30)
+    original = design_module.design_controller_uncached
+
+    def slow_design(cfg):
+        barrier.wait()  # both threads have missed before either stores
+        return original(cfg)
+
+    monkeypatch.setattr(design_module, "design_controller_uncached", slow_design)
+    results = [None, None]
+
+    def worker(i):
+        results[i] = design_controller(config)
+
+    threads = [threading.Thread(target=worker, args=(i,)) for i in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=60)
+    assert results[0] is not None and results[0] is results[1]

@@ -25,6 +25,8 @@ How the code is compiled (it decides both the speed and the compile time):
   and so is the controller's short product for blocks whose runs all have per-axis gains
   (:func:`_control`; the stages call it too). Inlining them
   into every kernel multiplied the compile time (minutes) without making a run faster;
+  the one exception, the single run's sampled controller, inlines the short product
+  (:func:`_control_inline`), as its step;
 * the kernels run without the numba runtime (``_jit.JIT_KERNEL``): no reference counting
   of the arrays passed around, so their callers allocate the work arrays, each a separate
   allocation so that the compiler can tell them apart and vectorise the loops over runs,
@@ -317,9 +319,12 @@ def _rk4_core(step_fn, sample_control, y, p, spec, acc, n, n_samples, dt, subste
     The sample loop around ``step_fn`` (one RK4 step, the physics): the sampled
     controller, sensor errors, metrics and recording once per sample. Inlined into the
     single-run and block kernels, which pass the step and the sampled controller
-    (``sample_control``): the block kernel calls :func:`_rk4_step` and :func:`_control`,
-    compiled on their own; the single run inlines both (:data:`_rk4_step_inline`,
-    :func:`_control_inline`), because at n = 1 a call itself, about 80 words of arguments
+    (``sample_control``, the voltages computed once per sample): the block kernel calls
+    :func:`_rk4_step`, compiled on its own, and :func:`_control`, which calls the
+    controller's compiled products; the single run inlines its step
+    (:data:`_rk4_step_inline`) and the per-axis product of its sampled controller
+    (:func:`_control_inline`; the full product, the first sample and recording still call
+    the compiled ones), because at n = 1 a call itself, about 80 words of arguments
     per step and 40 per sample, was a measurable share (single-run A/B 0.943 for the step,
     indices identical, the block kernel's compilation and speed unchanged, 0.993; 0.959
     for the controller with the once-read stage derivative of :func:`_rk4_step`, states

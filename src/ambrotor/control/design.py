@@ -185,7 +185,10 @@ def design_controller(config) -> ControllerDesign:
             return design
     design = _read_only(design_controller_uncached(config))
     with _designs_lock:
-        _designs[key] = design
+        # (threads that missed at once all keep the first design stored: equal
+        # configurations share one object)
+        design = _designs.setdefault(key, design)
+        _designs.move_to_end(key)
         while len(_designs) > DESIGN_CACHE_SIZE:
             _designs.popitem(last=False)
     return design
@@ -223,7 +226,7 @@ def design_controller_uncached(config) -> ControllerDesign:
                                 requested_poles=np.sort_complex(requested), zeta=zeta,
                                 omega_n=omega_n, source="ackermann", plant=(At, Bt),
                                 matrix=matrix, method="modal",
-                                mode_gains={k: v.tolist() for k, v in gains.items()})
+                                mode_gains={k: tuple(v.tolist()) for k, v in gains.items()})
     if c.method == "lqr":
         matrix = _lqr_matrix(config, constants)
         return ControllerDesign(constants, mass, open_loop, None, np.array([], dtype=complex),

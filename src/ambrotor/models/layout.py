@@ -114,8 +114,9 @@ def derive_params(p):
 
 
 def n_states(p) -> int:
-    """Rows of the state arrays of parameter columns ``p`` (N_PARAMS, ...): N_STATES_EXT if
-    any run uses the exact coil model or a derivative filter, else N_STATES."""
+    """Rows of the state arrays of parameter columns ``p`` (an ndarray, (N_PARAMS, ...)):
+    N_STATES_EXT if any run uses the exact coil model or a derivative filter, else
+    N_STATES."""
     # (the methods, not np.any: a tenth of the time on the single run's one column)
     extended = (p[P_COIL_EXACT] != 0.0).any() or (p[P_DERIV_RATE] > 0.0).any()
     return N_STATES_EXT if extended else N_STATES
