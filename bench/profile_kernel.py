@@ -52,7 +52,8 @@ def mapping_end(addr: int) -> int:
 
 
 def child(runs: int, sampled: bool, repeats: int, out: Path, single: bool = False) -> None:
-    """Run the batch (or the single run), then write the compiled functions' addresses and code into ``out``."""
+    """Run the batch (or the single run), then write the compiled functions' addresses and
+    code into ``out``."""
     import numba
     import numpy as np
 
