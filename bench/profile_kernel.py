@@ -51,7 +51,8 @@ def mapping_end(addr: int) -> int:
     return 0
 
 
-def child(runs: int, sampled: bool, repeats: int, out: Path, single: bool = False) -> None:
+def child(runs: int, sampled: bool, repeats: int, out: Path, single: bool = False,
+          config_file: str | None = None) -> None:
     """Run the batch (or the single run), then write the compiled functions' addresses and
     code into ``out``."""
     import numba
@@ -59,11 +60,12 @@ def child(runs: int, sampled: bool, repeats: int, out: Path, single: bool = Fals
 
     import ambrotor
     from ambrotor import Solver, pack_cases, simulate, simulate_arrays
-    from ambrotor.model import rotor
+    from ambrotor.model import bending, rotor
     from ambrotor.solvers import hardware, metrics, parallel, rk4, stages
 
     numba.set_num_threads(1)
-    config = ambrotor.load_preset("l75")
+    config = (ambrotor.load_config(config_file) if config_file
+              else ambrotor.load_preset("l75"))
     solver = Solver(method="rk4", dt=DT, sampled=sampled)
     if single:
         # the single run of the benchmark's headline: 1 s, time series kept
@@ -82,13 +84,15 @@ def child(runs: int, sampled: bool, repeats: int, out: Path, single: bool = Fals
     for _ in range(repeats):
         call()
     per_step = (time.perf_counter() - t0) / repeats / runs / steps * 1e9
-    print(f"{per_step:.1f} ns per run and step (one thread, under perf)", flush=True)
+    print(f"{per_step:.1f} ns per run and sample (one thread, under perf)", flush=True)
     kernels = [rk4._rk4_columns_base, rk4._rk4_single,
                parallel._rk4_blocks, parallel._rk4_fixed_block,
                rk4.rk4_block_kernel, rk4._rk4_step, stages.stage,
                stages.update_metrics, hardware.measure, metrics.finalize,
                rotor.control_voltages_flat_call, rotor.control_voltages_per_axis_call,
-               rotor.local_displacements, rotor.unbalance_phase, rk4.rk4_work]
+               rotor.local_displacements, rotor.unbalance_phase, rk4.rk4_work,
+               rk4._modal_rest, rk4._modal_stage, rk4._modal_update,
+               bending.modal_propagators]
     found = {}
     for disp in kernels:
         for cres in disp.overloads.values():
@@ -144,17 +148,20 @@ def main(argv=None) -> int:
     ap.add_argument("--continuous", action="store_true", help="continuous control")
     ap.add_argument("--single", action="store_true",
                     help="the single run (simulate, 1 s, series kept) instead of the batch")
+    ap.add_argument("--config", help="a configuration file (default: the l75 preset)")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        child(args.runs, not args.continuous, args.repeats, Path(args.child), args.single)
+        child(args.runs, not args.continuous, args.repeats, Path(args.child), args.single,
+              args.config)
         return 0
     with tempfile.TemporaryDirectory(prefix="ambrotor-prof-") as tmp:
         tmp = Path(tmp)
         env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp / "cache")}
         cmd = [sys.executable, __file__, "--child", str(tmp), "--runs", str(args.runs),
                "--repeats", str(args.repeats)] + (["--continuous"] if args.continuous else []) \
-            + (["--single"] if args.single else [])
+            + (["--single"] if args.single else []) \
+            + (["--config", str(Path(args.config).resolve())] if args.config else [])
         subprocess.run(["perf", "record", "-q", "-e", "cpu-clock", "-F", "4000", "-o",
                         str(tmp / "perf.data"), "--"] + cmd, env=env, check=True)
         script = subprocess.run(["perf", "script", "-i", str(tmp / "perf.data"), "-F", "ip,sym"],
