@@ -32,6 +32,7 @@ from .layout import (
     P_FY,
     P_INV_JR,
     P_NMODES,
+    P_OMEGA,
     S_EX,
     S_EY,
     S_VEX,
@@ -44,8 +45,8 @@ from .layout import (
     S_WYC,
 )
 
-__all__ = ["bending_at", "bending_rates", "n_bending", "modal_propagators", "N_PROPAGATOR",
-           "PROPAGATOR_SIZE"]
+__all__ = ["bending_at", "bending_rates", "bending_scratch", "kept_modes", "n_bending",
+           "modal_propagators", "N_PROPAGATOR", "PROPAGATOR_SIZE"]
 
 
 @njit(**JIT_INLINE)
@@ -80,62 +81,115 @@ def bending_at(y, p, k, n, shape_a, shape_b, offset):
     return xa, xb, ya, yb
 
 
+SCRATCH_FA, SCRATCH_FB, SCRATCH_GA, SCRATCH_GB, SCRATCH_HOLD_X, SCRATCH_HOLD_Y = (
+    S_EX + j for j in range(6))
+"""Rows of the derivative that hold, between the lane and :func:`bending_rates`, a run's
+bearing forces f_A, f_B, g_A, g_B (N) and its integrators' hold factors: the first six
+bending coordinates' rate rows of the x plane, which :func:`bending_rates` writes last."""
+
+if NB_MAX < 6:  # the scratch rows above must lie in the bending coordinates' rows
+    raise ImportError(f"NB_MAX = {NB_MAX}: the bending rates need at least 6 rows")
+
+
 @njit(**JIT_INLINE)
-def bending_rates(y, p, dy, k, n, fA, fB, gA, gB, w, hold_x, hold_y, cos_wt, sin_wt):
-    """The flexible rotor's rows of run ``k`` (model.flexible): the bending modes' rates,
-    and what the bending adds to the rigid-body rows: the gyroscopic coupling of the tilts
-    to the modes and the integrals of what the sensors read. Inlined into the lane, with
-    loops over all NB_MAX modes (constant lengths: the loop over the runs stays
-    vectorised); a mode the run does not keep has zero parameters, so its rows, which
-    start at 0, stay 0."""
-    vth = y[S_VTH * n + k]
-    vph = y[S_VPH * n + k]
-    w2 = w * w
-    fx = p[P_FX * n + k]
-    fy = p[P_FY * n + k]
-    wx_x = 0.0
-    wt_x = 0.0
-    wx_y = 0.0
-    wt_y = 0.0
-    g_th = 0.0
-    g_ph = 0.0
+def bending_scratch(dy, k, n, fA, fB, gA, gB, hold_x, hold_y):
+    """Keep run ``k``'s bearing forces and hold factors for :func:`bending_rates` (in the
+    rows named by the ``SCRATCH_*`` constants)."""
+    dy[SCRATCH_FA * n + k] = fA
+    dy[SCRATCH_FB * n + k] = fB
+    dy[SCRATCH_GA * n + k] = gA
+    dy[SCRATCH_GB * n + k] = gB
+    dy[SCRATCH_HOLD_X * n + k] = hold_x
+    dy[SCRATCH_HOLD_Y * n + k] = hold_y
+
+
+@njit(**JIT_INLINE)
+def kept_modes(p, n):
+    """Bending modes per plane of a block of ``n`` runs: the largest of its runs' counts
+    (a run that keeps fewer has zero parameters for the others)."""
+    nb = 0
+    for k in range(n):
+        nb = max(nb, int(p[P_NMODES * n + k]))
+    return nb
+
+
+@njit(**JIT_INLINE)
+def bending_rates(phase, y, p, dy, n):
+    """The flexible rotor's rows of a block of ``n`` runs (model.flexible), after the lane
+    has written the rigid-body rows and :func:`bending_scratch`: the bending modes' rates,
+    and what the bending adds to the rigid-body rows (the gyroscopic coupling of the tilts
+    to the modes, the integrals of what the sensors read).
+
+    Passes of their own over the block's kept modes, each a loop over the runs: inside the
+    lane, the bending's hundreds of distinct array rows are more than the compiler's
+    run-time overlap checks can group, and the whole lane then runs scalar. The rows of
+    the modes not kept (up to NB_MAX) get zero rates: their coordinates, which start at
+    0, stay 0."""
+    nb = kept_modes(p, n)
+    # (loops of constant length NB_MAX with the modes not kept skipped, not loops to nb:
+    # from a constant trip count the compiler proves that the rows of the loops over the
+    # runs do not overlap, and vectorises them)
     for i in range(NB_MAX):
-        ex = y[(S_EX + i) * n + k]
-        ey = y[(S_EY + i) * n + k]
-        vex = y[(S_VEX + i) * n + k]
-        vey = y[(S_VEY + i) * n + k]
-        # gyroscopic: M_x q_x'' + w S q_y' = f_x and M_y q_y'' - w S^T q_x' = f_y over the
-        # planes' coordinates (theta, eta_x) and (phi, eta_y)
-        gx = p[(P_FLEX_GPH + i) * n + k] * vph
-        gy = p[(P_FLEX_GTH + i) * n + k] * vth
+        if i >= nb:
+            continue
+        for k in range(n):
+            fA = dy[SCRATCH_FA * n + k]
+            fB = dy[SCRATCH_FB * n + k]
+            gA = dy[SCRATCH_GA * n + k]
+            gB = dy[SCRATCH_GB * n + k]
+            hold_x = dy[SCRATCH_HOLD_X * n + k]
+            hold_y = dy[SCRATCH_HOLD_Y * n + k]
+            w = p[P_OMEGA * n + k]
+            ex = y[(S_EX + i) * n + k]
+            ey = y[(S_EY + i) * n + k]
+            vex = y[(S_VEX + i) * n + k]
+            vey = y[(S_VEY + i) * n + k]
+            # gyroscopic: M_x q_x'' + w S q_y' = f_x and M_y q_y'' - w S^T q_x' = f_y over
+            # the planes' coordinates (theta, eta_x) and (phi, eta_y); the modes' mutual
+            # terms follow below
+            gth = p[(P_FLEX_GTH + i) * n + k]
+            gph = p[(P_FLEX_GPH + i) * n + k]
+            fa = p[(P_FLEX_A + i) * n + k]
+            fb = p[(P_FLEX_B + i) * n + k]
+            fc = p[(P_FLEX_CM + i) * n + k]
+            k2 = p[(P_FLEX_K + i) * n + k]
+            c = p[(P_FLEX_C + i) * n + k]
+            u = p[(P_FLEX_U + i) * n + k] * (w * w)
+            dy[(S_VEX + i) * n + k] = (fa * fA + fb * fB + fc * p[P_FX * n + k]
+                                       + u * phase[k] - c * vex - k2 * ex
+                                       - w * gph * y[S_VPH * n + k])
+            dy[(S_VEY + i) * n + k] = (fa * gA + fb * gB + fc * p[P_FY * n + k]
+                                       + u * phase[n + k] - c * vey - k2 * ey
+                                       + w * gth * y[S_VTH * n + k])
+            wj = w * p[P_INV_JR * n + k]
+            dy[S_VTH * n + k] -= wj * gth * vey
+            dy[S_VPH * n + k] += wj * gph * vex
+            wx = p[(P_FLEX_WX + i) * n + k]
+            wt = p[(P_FLEX_WT + i) * n + k]
+            dy[S_WXC * n + k] += wx * ex * hold_x
+            dy[S_WTH * n + k] += wt * ex * hold_x
+            dy[S_WYC * n + k] += wx * ey * hold_y
+            dy[S_WPH * n + k] += wt * ey * hold_y
+    for i in range(NB_MAX):  # the modes' mutual gyroscopic terms
         for j in range(NB_MAX):
-            gx += p[(P_FLEX_G + NB_MAX * i + j) * n + k] * y[(S_VEY + j) * n + k]
-            gy += p[(P_FLEX_G + NB_MAX * j + i) * n + k] * y[(S_VEX + j) * n + k]
-        k2 = p[(P_FLEX_K + i) * n + k]
-        c = p[(P_FLEX_C + i) * n + k]
-        fa = p[(P_FLEX_A + i) * n + k]
-        fb = p[(P_FLEX_B + i) * n + k]
-        fc = p[(P_FLEX_CM + i) * n + k]
-        u = p[(P_FLEX_U + i) * n + k] * w2
-        dy[(S_EX + i) * n + k] = vex
-        dy[(S_EY + i) * n + k] = vey
-        dy[(S_VEX + i) * n + k] = (fa * fA + fb * fB + fc * fx + u * cos_wt - c * vex
-                                   - k2 * ex - w * gx)
-        dy[(S_VEY + i) * n + k] = (fa * gA + fb * gB + fc * fy + u * sin_wt - c * vey
-                                   - k2 * ey + w * gy)
-        wx_x += p[(P_FLEX_WX + i) * n + k] * ex
-        wt_x += p[(P_FLEX_WT + i) * n + k] * ex
-        wx_y += p[(P_FLEX_WX + i) * n + k] * ey
-        wt_y += p[(P_FLEX_WT + i) * n + k] * ey
-        g_th += p[(P_FLEX_GTH + i) * n + k] * vey
-        g_ph += p[(P_FLEX_GPH + i) * n + k] * vex
-    inv_Jr = p[P_INV_JR * n + k]
-    dy[S_VTH * n + k] -= w * g_th * inv_Jr
-    dy[S_VPH * n + k] += w * g_ph * inv_Jr
-    dy[S_WXC * n + k] += wx_x * hold_x
-    dy[S_WTH * n + k] += wt_x * hold_x
-    dy[S_WYC * n + k] += wx_y * hold_y
-    dy[S_WPH * n + k] += wt_y * hold_y
+            if i >= nb or j >= nb:
+                continue
+            gij = P_FLEX_G + NB_MAX * i + j
+            gji = P_FLEX_G + NB_MAX * j + i
+            for k in range(n):
+                w = p[P_OMEGA * n + k]
+                dy[(S_VEX + i) * n + k] -= w * p[gij * n + k] * y[(S_VEY + j) * n + k]
+                dy[(S_VEY + i) * n + k] += w * p[gji * n + k] * y[(S_VEX + j) * n + k]
+    for i in range(NB_MAX):
+        if i < nb:
+            continue
+        for k in range(n):
+            dy[(S_VEX + i) * n + k] = 0.0
+            dy[(S_VEY + i) * n + k] = 0.0
+    for i in range(NB_MAX):  # the coordinates' rates, over the scratch rows last
+        for k in range(n):
+            dy[(S_EX + i) * n + k] = y[(S_VEX + i) * n + k]
+            dy[(S_EY + i) * n + k] = y[(S_VEY + i) * n + k]
 
 
 N_PROPAGATOR = 31

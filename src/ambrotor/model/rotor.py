@@ -50,7 +50,7 @@ import math
 
 import numpy as np
 
-from .bending import bending_at, bending_rates, n_bending
+from .bending import bending_at, bending_rates, bending_scratch, n_bending
 from .jit import JIT, JIT_INLINE, layout_entries, njit
 from .kinematics import lever_displacements
 from .layout import (
@@ -335,12 +335,15 @@ def _control_lane(phase, y, p, meas, u, k, n, ext, per_axis):
 
 
 @njit(**JIT_INLINE)
-def _rhs_lane(phase, y, u, p, meas, dy, k, n, ext):
+def _rhs_lane(phase, y, u, p, meas, dy, k, n, ext, bending):
     """Derivatives of run ``k``: the physics, written once (see the module docstring).
 
     ``ext`` (a compile-time constant): the state has the extension rows of layout
     (coil-2 currents, derivative filters); they are used where the run's parameters ask
-    for them and held constant otherwise.
+    for them and held constant otherwise. ``bending`` (a constant of each loop over the
+    runs that inlines the lane): the rows hold a flexible rotor's bending modes; the lane
+    then adds the bending to the air gaps and leaves the bearing forces for
+    :func:`~ambrotor.model.bending.bending_rates`, which writes the bending rows.
     """
     inv_m = p[P_INV_MASS * n + k]
     inv_Jr = p[P_INV_JR * n + k]
@@ -375,7 +378,7 @@ def _rhs_lane(phase, y, u, p, meas, dy, k, n, ext):
     xA, xB, yA, yB = lever_displacements(xc, yc, th, ph, a, b)
     vxA, vxB, vyA, vyB = lever_displacements(vxc, vyc, vth, vph, a, b)
     if ext:
-        if y.shape[0] // n > S_EX:  # the bearings' air gaps include the bending
+        if bending:  # the bearings' air gaps include the bending
             bxa, bxb, bya, byb = bending_at(y, p, k, n, P_FLEX_A, P_FLEX_B, 0)
             xA += bxa
             xB += bxb
@@ -428,8 +431,8 @@ def _rhs_lane(phase, y, u, p, meas, dy, k, n, ext):
     dy[S_I4 * n + k] = di4
     if ext:
         _extension_rates(phase, y, p, meas, dy, k, n, dj1, dj2, dj3, dj4)
-        if y.shape[0] // n > S_EX:
-            bending_rates(y, p, dy, k, n, fA, fB, gA, gB, w, hold_x, hold_y, cos_wt, sin_wt)
+        if bending:  # (the bending's own rows follow in bending_rates, see there)
+            bending_scratch(dy, k, n, fA, fB, gA, gB, hold_x, hold_y)
 
 
 @njit(**JIT_INLINE)
@@ -485,8 +488,13 @@ def plant_rhs_flat(phase, y, u, p, meas, dy, n, ext):
     trigonometric functions at every stage). ``meas`` (4*n): the sensors' measurement
     errors (m), read by the derivative filters; ``ext``: as :func:`control_voltages_flat`.
     """
-    for k in range(n):
-        _rhs_lane(phase, y, u, p, meas, dy, k, n, ext)
+    if ext and y.shape[0] // n > S_EX:  # a flexible rotor
+        for k in range(n):
+            _rhs_lane(phase, y, u, p, meas, dy, k, n, ext, True)
+        bending_rates(phase, y, p, dy, n)
+    else:
+        for k in range(n):
+            _rhs_lane(phase, y, u, p, meas, dy, k, n, ext, False)
 
 
 @njit(**JIT_INLINE)

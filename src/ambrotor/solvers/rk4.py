@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model.bending import N_PROPAGATOR, PROPAGATOR_SIZE, modal_propagators
+from ..model.bending import N_PROPAGATOR, PROPAGATOR_SIZE, kept_modes, modal_propagators
 from ..model.jit import JIT, JIT_INLINE, JIT_KERNEL, layout_entries, njit
 from ..model.layout import (
     NB_MAX,
@@ -71,6 +71,7 @@ def _rk4_step(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp
     size = kst.shape[0]  # ns * n: the work arrays hold the block's rows (16, 24 or 48)
     ns = size // n
     bending = ext and ns > S_EX  # the rows hold bending modes (exponential integrator)
+    nb = kept_modes(p, n) if bending else 0
     rows = S_EX * n if bending else size  # the rows of classical RK4
     ph1 = ph[:4 * n]
     ph2 = ph[4 * n:8 * n]
@@ -90,7 +91,7 @@ def _rk4_step(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp
                 ytmp[j] = y[j] + c * k
                 incr[j] = incr[j] + w * k if stage > 1 else w * k
             if bending:
-                _modal_stage(stage, y, kst, ytmp, incr, lin, n)
+                _modal_stage(stage, y, kst, ytmp, incr, lin, n, nb)
         # phases of the stage: rows of ph (start, half and end of the step)
         row = 4 * n * (0 if stage == 0 else (1 if stage < 3 else 2))
         for j in range(4 * n):
@@ -98,10 +99,10 @@ def _rk4_step(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp
         stage_inline(phs, y if stage == 0 else ytmp, p, meas, u, sampled, per_axis, kst, n,
                       ext)
         if bending:
-            _modal_rest(kst, y if stage == 0 else ytmp, lin, n)
+            _modal_rest(kst, y if stage == 0 else ytmp, lin, n, nb)
     w = RK4_WEIGHT[3] * h
     if bending:
-        _modal_update(y, kst, incr, lin, frozen, n)
+        _modal_update(y, kst, incr, lin, frozen, n, nb)
     # Runs frozen (finished or touched down) keep their state; while none is, the update
     # needs no per-run choice.
     all_active = True
@@ -134,10 +135,13 @@ def _mode_rows(i, plane, n):
 
 
 @njit(**JIT_KERNEL)
-def _modal_rest(kst, ys, lin, n):
+def _modal_rest(kst, ys, lin, n, nb):
     """The bending rows of the stage derivative ``kst`` (at the stage's state ``ys``) less
-    the modes' linear part: N = f - A y, what the exponential integrator integrates."""
-    for i in range(NB_MAX):
+    the modes' linear part: N = f - A y, what the exponential integrator integrates; for
+    the block's ``nb`` kept modes (the others' rows stay 0), as in the two passes below."""
+    for i in range(NB_MAX):  # (constant length: see bending.bending_rates)
+        if i >= nb:
+            continue
         r = N_PROPAGATOR * i * n
         for plane in range(2):
             e, v = _mode_rows(i, plane, n)
@@ -154,13 +158,15 @@ def _mat(lin, at, n, k, xe, xv):
 
 
 @njit(**JIT_KERNEL)
-def _modal_stage(stage, y, kst, ytmp, incr, lin, n):
+def _modal_stage(stage, y, kst, ytmp, incr, lin, n, nb):
     """The bending rows of the next stage's state and of the increment (ETDRK4 of Cox and
     Matthews; E, F, Q, R, P1, P2 of :func:`~ambrotor.model.bending.modal_propagators`,
     N_n, N_a, N_b the stages' ``kst``): stage 1: a = F y + Q N_n, incr = P1 N_n (and
     g = R N_n kept); stage 2: b = F y + Q N_a, incr += P2 N_a; stage 3:
     c = E y + g + 2 Q N_b (= F a + Q (2 N_b - N_n)), incr += P2 N_b."""
-    for i in range(NB_MAX):
+    for i in range(NB_MAX):  # (constant length: see bending.bending_rates)
+        if i >= nb:
+            continue
         r = N_PROPAGATOR * i * n
         for plane in range(2):
             e, v = _mode_rows(i, plane, n)
@@ -204,10 +210,12 @@ def _modal_stage(stage, y, kst, ytmp, incr, lin, n):
 
 
 @njit(**JIT_KERNEL)
-def _modal_update(y, kst, incr, lin, frozen, n):
+def _modal_update(y, kst, incr, lin, frozen, n, nb):
     """The bending rows at the end of the step: E y + incr + P3 N_c, for the runs not
     frozen."""
-    for i in range(NB_MAX):
+    for i in range(NB_MAX):  # (constant length: see bending.bending_rates)
+        if i >= nb:
+            continue
         r = N_PROPAGATOR * i * n
         for plane in range(2):
             e, v = _mode_rows(i, plane, n)
@@ -388,7 +396,14 @@ def rk4_work(n, ns):
     and the scratch rows of its stages (MODAL_WORK*n with a flexible rotor's rows, else 1)."""
     size = ns * n
     e = empty_aligned
-    return (e(size), e(size), e(size), e(4 * n), e(4 * n), e(4 * n), e(12 * n), e(4 * n),
+    kst, incr, ytmp = e(size), e(size), e(size)
+    for j in range(size):
+        # zeros: the rows of bending modes the block does not keep are never written (the
+        # modal passes visit only the kept ones) but are read, times zero mode shapes
+        kst[j] = 0.0
+        incr[j] = 0.0
+        ytmp[j] = 0.0
+    return (kst, incr, ytmp, e(4 * n), e(4 * n), e(4 * n), e(12 * n), e(4 * n),
             e(4 * n), e(n), e(MODAL_WORK * n if ns > S_EX else 1))
 
 
