@@ -43,6 +43,7 @@ import numpy as np
 
 from ..cases.scenarios import Scenario
 from ..config.errors import ConfigError
+from ..model.kinematics import lever_displacements
 from ..model.layout import (
     N_STATES,
     P_A,
@@ -134,9 +135,8 @@ def whirl_index(vector, eigenvalue, a: float, b: float) -> float:
     if abs(omega_d) <= _REAL_TOL * max(abs(eigenvalue), 1e-300):
         return 0.0
     forward = backward = 0.0
-    for lever in (a, -b):
-        X = v[S_XC] + lever * v[S_TH]
-        Y = v[S_YC] + lever * v[S_PH]
+    xa, xb, ya, yb = lever_displacements.py_func(v[S_XC], v[S_YC], v[S_TH], v[S_PH], a, b)
+    for X, Y in ((xa, ya), (xb, yb)):
         forward += abs(X + 1j * Y) ** 2
         backward += abs(X - 1j * Y) ** 2
     total = forward + backward
@@ -234,8 +234,8 @@ def mode_shape(vec: np.ndarray, a: float, b: float, bending=None) -> str:
         rigid = mass * abs(vec[_C_XC]) ** 2 + jr * abs(vec[_C_TH]) ** 2
         if flexible > rigid:
             return "bending"
-    xa = vec[_C_XC] + a * vec[_C_TH]
-    xb = vec[_C_XC] - b * vec[_C_TH]
+    # a complex coordinate x + jy moves by the lever law of one plane: the x plane's
+    xa, xb, _, _ = lever_displacements.py_func(vec[_C_XC], 0.0, vec[_C_TH], 0.0, a, b)
     return "cylindrical" if abs(xa + xb) >= abs(xa - xb) else "conical"
 
 

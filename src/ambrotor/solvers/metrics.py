@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.jit import JIT, JIT_INLINE, is_nan, njit, not_finite
+from ..model.kinematics import lever_displacements
 from ..model.layout import (
     A_ACTIVE,
     A_ORB_MAX,
@@ -127,17 +128,13 @@ def update_flat(t, t_next, y, p, spec, acc, n, ext):
         q = yc if coord == S_YC else xc
         q = th if coord == S_TH else q
         q = ph if coord == S_PH else q
-        # local displacements and their deviations from the local set-points
-        xa = xc + a * th
-        xb = xc - b * th
-        ya = yc + a * ph
-        yb = yc - b * ph
-        r_x = p[P_REF_XC * n + k]
-        r_t = p[P_REF_TH * n + k]
-        r_y = p[P_REF_YC * n + k]
-        r_p = p[P_REF_PH * n + k]
-        dev = max(abs(xa - r_x - a * r_t), abs(xb - r_x + b * r_t),
-                  abs(ya - r_y - a * r_p), abs(yb - r_y + b * r_p))
+        # local displacements and their deviations from the local set-points (the same
+        # lever arms applied to the set-points of the centre and the tilts)
+        xa, xb, ya, yb = lever_displacements(xc, yc, th, ph, a, b)
+        rxa, rxb, rya, ryb = lever_displacements(
+            p[P_REF_XC * n + k], p[P_REF_YC * n + k], p[P_REF_TH * n + k],
+            p[P_REF_PH * n + k], a, b)
+        dev = max(abs(xa - rxa), abs(xb - rxb), abs(ya - rya), abs(yb - ryb))
         i1 = y[S_I1 * n + k]
         i2 = y[(S_I1 + 1) * n + k]
         i3 = y[(S_I1 + 2) * n + k]
