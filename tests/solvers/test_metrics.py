@@ -5,6 +5,7 @@ The state sequences are written by hand and fed through ``metrics.init``/``updat
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,6 +13,27 @@ import pytest
 
 from ambrotor import Indices, Scenario, pack_run
 from ambrotor.model.layout import (
+    A_ORB_MAX,
+    A_ORB_MIN,
+    A_PEAK_CURRENT,
+    A_PEAK_DISP,
+    A_PEAK_POWER,
+    A_QMAX,
+    A_SETTLE,
+    A_T_LAST,
+    A_TOUCH_AXIS,
+    A_TOUCH_T,
+    A_WIN1,
+    A_WIN2,
+    I_ORBIT,
+    I_OVERSHOOT,
+    I_PEAK_CURRENT,
+    I_PEAK_DISP,
+    I_PEAK_POWER,
+    I_SETTLE,
+    I_STABLE,
+    I_TOUCH_AXIS,
+    I_TOUCH_T,
     N_STATES,
     P_A,
     P_B,
@@ -353,6 +375,42 @@ def test_indices_from_array_names_axes_and_drops_nan():
         is None
     assert Indices.from_array([0, 0.1, 4, 0, 0, 0, 0, 0, 0]).touchdown_axis == "diverged"
     assert Indices.from_array([0, 0.1, 1, 0, 0, 0, 0, 0, 0]).touchdown_axis == "xB"
+
+
+def test_indices_follow_the_layout_table():
+    """The result object's fields are the index table's rows, in its order, and a column
+    of another length is refused."""
+    assert tuple(f.name for f in dataclasses.fields(Indices)) == metrics.INDEX_NAMES
+    with pytest.raises(ValueError):
+        Indices.from_array(np.zeros(metrics.N_INDICES - 1))
+
+
+def test_finalize_writes_each_index_to_its_named_row():
+    """Accumulators with distinct values land in the rows the layout names (I_*)."""
+    spec = np.zeros((metrics.N_SPEC, 1))
+    spec[metrics.SP_REF] = 2e-4        # a step of 0.2 mm ...
+    spec[metrics.SP_T_END] = 0.5       # ... over 0.5 s, with a settling time
+    spec[metrics.SP_SETTLE] = 1.0
+    acc = np.zeros((metrics.N_ACC, 1))
+    acc[A_PEAK_DISP] = 2.2e-4
+    acc[A_PEAK_CURRENT] = 1.5
+    acc[A_PEAK_POWER] = 11.25
+    acc[A_QMAX] = 2.5e-4
+    acc[A_SETTLE] = 0.09
+    acc[A_ORB_MAX], acc[A_ORB_MIN] = 3e-6, -1e-6
+    acc[A_WIN1], acc[A_WIN2] = 1e-6, 1e-6
+    acc[A_TOUCH_T], acc[A_TOUCH_AXIS] = np.nan, -1.0
+    acc[A_T_LAST] = 0.5
+    out = np.full((metrics.N_INDICES, 1), -7.0)
+    metrics.finalize(spec, acc, out)
+    got = out[:, 0]
+    assert got[I_STABLE] == 1.0
+    assert np.isnan(got[I_TOUCH_T]) and got[I_TOUCH_AXIS] == -1.0
+    assert got[I_OVERSHOOT] == pytest.approx(0.25, rel=1e-12)
+    assert got[I_SETTLE] == 0.09
+    assert got[I_PEAK_DISP] == 2.2e-4
+    assert got[I_PEAK_CURRENT] == 1.5 and got[I_PEAK_POWER] == 11.25
+    assert got[I_ORBIT] == pytest.approx(2e-6, rel=1e-12)
 
 
 def test_a_block_of_runs_gives_each_run_its_own_indices(l75):

@@ -19,12 +19,15 @@ from ..cases.packing import pack_table
 from ..cases.scenarios import Scenario, scenario_case
 from ..model.gains import PID_FILTER_HZ, axis_gain_matrix, derivative_filter_rate
 from ..model.layout import (
+    AXES,
     INTEGRAL_ROWS,
+    N_SIGNALS,
     P_COIL_EXACT,
     P_DERIV_RATE,
     P_OMEGA,
     POSITION_ROWS,
     S_I1,
+    SIGNAL_GROUPS,
     VELOCITY_ROWS,
 )
 from ..model.linear import (
@@ -48,12 +51,12 @@ def modal_gain_matrix(translation, conical) -> np.ndarray:
     (s_A - s_B)/2 of every signal kind (integral, displacement, rate, current) get their
     own gains; the bearing voltages are u_A = u_t + u_c and u_B = u_t - u_c.
     """
-    M = np.zeros((4, 16))
+    M = np.zeros((len(AXES), N_SIGNALS))
     for plane in (0, 2):  # axes (0, 1) = xA, xB and (2, 3) = yA, yB
         A, B = plane, plane + 1
-        for kind in range(4):
+        for kind, first in enumerate(SIGNAL_GROUPS):
             gt, gc = float(translation[kind]), float(conical[kind])
-            cA, cB = 4 * kind + A, 4 * kind + B
+            cA, cB = first + A, first + B
             M[A, cA] += 0.5 * (gt + gc)
             M[A, cB] += 0.5 * (gt - gc)
             M[B, cA] += 0.5 * (gt - gc)

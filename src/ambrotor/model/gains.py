@@ -7,16 +7,18 @@ import math
 
 import numpy as np
 
+from .layout import AXES, N_SIGNALS, SIGNAL_GROUPS
+
 __all__ = ["axis_gain_matrix", "PID_FILTER_HZ", "derivative_filter_rate"]
 
 
 def axis_gain_matrix(gains) -> np.ndarray:
     """The gain matrix (4 x 16, over layout.SIGNALS) of the same state feedback
     u = K1*w + K2*x + K3*v + K4*i on every bearing axis."""
-    K1, K2, K3, K4 = (float(g) for g in gains)
-    M = np.zeros((4, 16))
-    for j in range(4):
-        M[j, j], M[j, 4 + j], M[j, 8 + j], M[j, 12 + j] = K1, K2, K3, K4
+    M = np.zeros((len(AXES), N_SIGNALS))
+    for first, gain in zip(SIGNAL_GROUPS, gains, strict=True):
+        for j in range(len(AXES)):
+            M[j, first + j] = float(gain)
     return M
 
 

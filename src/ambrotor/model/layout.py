@@ -4,8 +4,10 @@ The compiled code works on plain float arrays; the constants of this module name
 row, so that no reader has to remember indices. Each layout is one table, written once:
 every row is added in order with its name and unit (:class:`Rows`), which returns its
 index, a plain int (numba reads module constants as compile-time globals); the lists of
-names and units (STATE_NAMES, STATE_UNITS, PARAM_NAMES, ...) are derived from the same
-table. State order follows eq. 24 of the paper.
+names and units (STATE_NAMES, STATE_UNITS, PARAM_NAMES, SIGNALS, SIGNAL_UNITS, INDEX_NAMES,
+...) are derived from the same table. The tables: states (S_*), controller signals (G_*,
+the columns of the gain matrix), parameters (P_*), the metrics' per-run spec (SP_*),
+accumulators (A_*) and indices (I_*). State order follows eq. 24 of the paper.
 """
 
 from __future__ import annotations
@@ -93,6 +95,19 @@ POSITION_ROWS = (S_XC, S_YC, S_TH, S_PH)
 VELOCITY_ROWS = (S_VXC, S_VYC, S_VTH, S_VPH)
 INTEGRAL_ROWS = (S_WXC, S_WYC, S_WTH, S_WPH)
 
+# --- controller input signals s_m (columns of the gain matrix KMAT) ----------------------
+# The local integral, displacement and rate of each sensor (axes in the order of AXES),
+# then the four control currents. KMAT row j, column m is at P_KMAT + N_SIGNALS*j + m.
+_signals = Rows()
+G_INT = _signals.block((f"int_{ax}" for ax in AXES), "m s")   # integrals of the readings
+G_POS = _signals.block(AXES, "m")                             # sensor displacements
+G_VEL = _signals.block((f"v{ax}" for ax in AXES), "m/s")      # their rates
+G_CUR = _signals.block(("i1", "i2", "i3", "i4"), "A")        # control currents
+N_SIGNALS = len(_signals)
+SIGNAL_GROUPS = (G_INT, G_POS, G_VEL, G_CUR)  # first signal of each kind, axis j at + j
+SIGNALS = tuple(_signals.names)
+SIGNAL_UNITS = tuple(_signals.units)
+
 # --- parameters (one column per run) ------------------------------------------------------
 _params = Rows()
 P_MASS = _params.add("mass", "kg")
@@ -135,9 +150,14 @@ P_COIL_EXACT = _params.add("coil_exact", "")            # 1: both coils of a pai
                                                         # own circuit (eq. 11); 0: eq. 12
 P_DERIV_RATE = _params.add("derivative_filter_rate", "1/s")  # 1/tau of the derivative filter
                                                         # (0: the ideal rate is measured)
-# 64 rows: gain matrix, u_j = sum_m KMAT[j, m] * s_m, see SIGNALS
-N_KMAT = 64
-P_KMAT = _params.block((f"K[{j},{m}]" for j in range(4) for m in range(16)), "V/signal")
+# 4 x N_SIGNALS rows: gain matrix, u_j = sum_m KMAT[j, m] * s_m (s: SIGNALS), row-major
+N_KMAT = len(AXES) * N_SIGNALS
+P_KMAT = len(_params)
+for _j in range(len(AXES)):
+    for _m, _unit in enumerate(SIGNAL_UNITS):
+        _params.add(f"K[{_j},{_m}]", f"V/({_unit})" if " " in _unit or "/" in _unit
+                    else f"V/{_unit}")
+del _j, _m, _unit
 # Derived rows, set by derive_params from the rows above: divisions are the dearest
 # operations of the right-hand side, so the constant ones are done once per run.
 P_INV_MASS = _params.add("inverse_mass", "1/kg")
@@ -171,13 +191,6 @@ N_PARAMS = len(_params)
 PARAM_NAMES = tuple(_params.names)
 PARAM_UNITS = tuple(_params.units)
 
-# Controller input signals s_m (16): the local integral, displacement and rate of each
-# sensor, then the four control currents. KMAT row j, column m is at P_KMAT + 16*j + m.
-SIGNALS = (
-    "int_xA", "int_xB", "int_yA", "int_yB", "xA", "xB", "yA", "yB",
-    "vxA", "vxB", "vyA", "vyB", "i1", "i2", "i3", "i4",
-)
-
 # --- per-run disturbance description (rows of the metrics' `spec`) -------------------------
 _spec = Rows()
 SP_COORD = _spec.add("coordinate", "")    # state index of the disturbed coordinate
@@ -208,15 +221,15 @@ ACC_NAMES = tuple(_acc.names)
 
 # --- finalised performance indices (rows of the metrics' `out`) -----------------------------
 _indices = Rows()
-_indices.add("stable", "")
-_indices.add("touchdown_time", "s")
-_indices.add("touchdown_axis", "")
-_indices.add("overshoot", "fraction")
-_indices.add("settling_time", "s")
-_indices.add("peak_displacement", "m or rad")
-_indices.add("peak_current", "A")
-_indices.add("peak_power", "W")
-_indices.add("orbit_amplitude", "m")
+I_STABLE = _indices.add("stable", "")
+I_TOUCH_T = _indices.add("touchdown_time", "s")
+I_TOUCH_AXIS = _indices.add("touchdown_axis", "")
+I_OVERSHOOT = _indices.add("overshoot", "fraction")
+I_SETTLE = _indices.add("settling_time", "s")
+I_PEAK_DISP = _indices.add("peak_displacement", "m or rad")
+I_PEAK_CURRENT = _indices.add("peak_current", "A")
+I_PEAK_POWER = _indices.add("peak_power", "W")
+I_ORBIT = _indices.add("orbit_amplitude", "m")
 INDEX_NAMES = tuple(_indices.names)
 INDEX_UNITS = dict(zip(_indices.names, _indices.units))
 N_INDICES = len(_indices)

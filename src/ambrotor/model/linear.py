@@ -13,8 +13,14 @@ from __future__ import annotations
 import numpy as np
 
 from .layout import (
+    AXES,
+    G_CUR,
+    G_INT,
+    G_POS,
+    G_VEL,
     INTEGRAL_ROWS,
     N_KMAT,
+    N_SIGNALS,
     N_STATES,
     NB_MAX,
     P_A,
@@ -134,7 +140,7 @@ def rotor_linear_analytic(p: np.ndarray):
             A[currents[ax], VELOCITY_ROWS[q]] = (kx / ki) * T[ax, q]
     B = np.zeros((N_STATES, 4))
     B[currents, np.arange(4)] = 1.0 / L0
-    gain_matrix = p[P_KMAT:P_KMAT + N_KMAT].reshape(4, 16)
+    gain_matrix = p[P_KMAT:P_KMAT + N_KMAT].reshape(len(AXES), N_SIGNALS)
     K = gain_matrix @ signal_matrix(p[P_SENSOR_A], p[P_SENSOR_B])
     return A, B, K
 
@@ -144,13 +150,13 @@ def signal_matrix(sensor_a: float, sensor_b: float) -> np.ndarray:
     (layout.SIGNALS): local integrals, displacements and rates at the sensors (distances
     ``sensor_a``, ``sensor_b`` from the centre of mass, m), then the control currents."""
     T = _kinematics(sensor_a, sensor_b)
-    S = np.zeros((N_STATES, N_STATES))
-    for kind, rows in enumerate((INTEGRAL_ROWS, POSITION_ROWS, VELOCITY_ROWS)):
-        for ax in range(4):
+    S = np.zeros((N_SIGNALS, N_STATES))
+    for first, rows in ((G_INT, INTEGRAL_ROWS), (G_POS, POSITION_ROWS), (G_VEL, VELOCITY_ROWS)):
+        for ax in range(len(AXES)):
             for q in range(4):
-                S[4 * kind + ax, rows[q]] = T[ax, q]
-    for ax in range(4):
-        S[12 + ax, S_I1 + ax] = 1.0
+                S[first + ax, rows[q]] = T[ax, q]
+    for ax in range(len(AXES)):
+        S[G_CUR + ax, S_I1 + ax] = 1.0
     return S
 
 

@@ -29,6 +29,10 @@ def _none_if_nan(x):
 class Indices:
     """Performance indices of one run (definitions in :mod:`ambrotor.solvers.metrics`).
 
+    The fields are the rows of the layout's index table
+    (:data:`ambrotor.model.layout.INDEX_NAMES`), in its order; :meth:`from_array` fills
+    them by those names (a test checks the two agree).
+
     Attributes
     ----------
     stable : bool
@@ -62,23 +66,24 @@ class Indices:
 
     @classmethod
     def from_array(cls, values) -> "Indices":
-        """Build from one column of the compiled ``finalize`` output."""
-        v = dict(zip(INDEX_NAMES, (float(x) for x in values)))
-        return cls(
-            stable=bool(v["stable"]),
-            touchdown_time=_none_if_nan(v["touchdown_time"]),
-            touchdown_axis=TOUCHDOWN_AXIS_NAMES[int(v["touchdown_axis"])],
-            overshoot=_none_if_nan(v["overshoot"]),
-            settling_time=_none_if_nan(v["settling_time"]),
-            peak_displacement=v["peak_displacement"],
-            peak_current=v["peak_current"],
-            peak_power=v["peak_power"],
-            orbit_amplitude=_none_if_nan(v["orbit_amplitude"]),
-        )
+        """Build from one column of the compiled ``finalize`` output (rows in the order of
+        the layout's index table, :data:`ambrotor.model.layout.INDEX_NAMES`)."""
+        return cls(**{name: _FROM_FLOAT.get(name, _none_if_nan)(float(x))
+                      for name, x in zip(INDEX_NAMES, values, strict=True)})
 
     def to_dict(self) -> dict:
         """Plain dict, JSON-ready (NaN already turned into None)."""
         return asdict(self)
+
+
+# How an index row's float becomes its attribute; any other row: NaN becomes None.
+_FROM_FLOAT = {
+    "stable": bool,
+    "touchdown_axis": lambda x: TOUCHDOWN_AXIS_NAMES[int(x)],
+    "peak_displacement": float,
+    "peak_current": float,
+    "peak_power": float,
+}
 
 
 def atomic_write(path: str | Path, write, mode: str = "w", **open_kwargs) -> None:

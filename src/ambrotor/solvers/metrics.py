@@ -42,6 +42,15 @@ from ..model.layout import (
     A_TOUCH_T,
     A_WIN1,
     A_WIN2,
+    I_ORBIT,
+    I_OVERSHOOT,
+    I_PEAK_CURRENT,
+    I_PEAK_DISP,
+    I_PEAK_POWER,
+    I_SETTLE,
+    I_STABLE,
+    I_TOUCH_AXIS,
+    I_TOUCH_T,
     INDEX_NAMES,
     N_ACC,
     N_INDICES,
@@ -201,20 +210,21 @@ def finalize_flat(spec, acc, out, n):
         finished = t_last >= t_end * (1.0 - 1e-9)
         growing = (acc[A_WIN2 * n + k]
                    > STABILITY_GROWTH * acc[A_WIN1 * n + k] + STABILITY_FLOOR)
-        out[0 * n + k] = 1.0 if (not touched and finished and not growing) else 0.0
-        out[1 * n + k] = touch_t
-        out[2 * n + k] = acc[A_TOUCH_AXIS * n + k]
-        out[3 * n + k] = max(acc[A_QMAX * n + k] / abs(r) - 1.0, 0.0) if r != 0.0 else np.nan
+        out[I_STABLE * n + k] = 1.0 if (not touched and finished and not growing) else 0.0
+        out[I_TOUCH_T * n + k] = touch_t
+        out[I_TOUCH_AXIS * n + k] = acc[A_TOUCH_AXIS * n + k]
+        out[I_OVERSHOOT * n + k] = (max(acc[A_QMAX * n + k] / abs(r) - 1.0, 0.0) if r != 0.0
+                                    else np.nan)
         settled = (not touched and spec[SP_SETTLE * n + k] != 0.0
                    and acc[A_SETTLE * n + k] <= t_last)
-        out[4 * n + k] = acc[A_SETTLE * n + k] if settled else np.nan
-        out[5 * n + k] = acc[A_PEAK_DISP * n + k]
-        out[6 * n + k] = acc[A_PEAK_CURRENT * n + k]
-        out[7 * n + k] = acc[A_PEAK_POWER * n + k]
+        out[I_SETTLE * n + k] = acc[A_SETTLE * n + k] if settled else np.nan
+        out[I_PEAK_DISP * n + k] = acc[A_PEAK_DISP * n + k]
+        out[I_PEAK_CURRENT * n + k] = acc[A_PEAK_CURRENT * n + k]
+        out[I_PEAK_POWER * n + k] = acc[A_PEAK_POWER * n + k]
         orb_max = acc[A_ORB_MAX * n + k]
         orb_min = acc[A_ORB_MIN * n + k]
-        out[8 * n + k] = (0.5 * (orb_max - orb_min) if (not touched and orb_max >= orb_min)
-                          else np.nan)
+        out[I_ORBIT * n + k] = (0.5 * (orb_max - orb_min)
+                                if (not touched and orb_max >= orb_min) else np.nan)
 
 
 @njit(**JIT)
