@@ -149,9 +149,8 @@ def njit(signature_or_function=None, **options):
     inlines it into every caller (the machine code is that of numba's inlining). numba's
     own ``inline="always"`` splices the callee's bytecode into each call site and runs its
     untyped passes again there, at every level of a chain of inlined functions: for the
-    integrators' kernels that was half of the first run's compile time (measured with
-    ``numba:run_pass`` events, ``inline_inlinables``: 54 of 111 s of a first
-    ``ambrotor simulate``; with LLVM's inlining the whole compilation took 60 s).
+    integrators' deep chains of inlined functions that pass dominated the first run's
+    compile time (the figures are in docs/performance.md, "Inlining by LLVM").
     """
     if options.get("inline") == "always":
         del options["inline"]

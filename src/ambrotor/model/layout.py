@@ -250,7 +250,8 @@ def n_states(p) -> int:
     """Rows of the state arrays of parameter columns ``p`` (an ndarray, (N_PARAMS, ...)):
     N_STATES_FLEX if any run is a flexible rotor, N_STATES_EXT if any uses the exact coil
     model or a derivative filter, else N_STATES."""
-    # (the methods, not np.any: a tenth of the time on the single run's one column)
+    # (the array methods, not np.any: np.any's dispatch costs more than the test itself on
+    # the single run's one column, and this runs at every simulate call)
     if (p[P_NMODES] > 0.0).any():
         return N_STATES_FLEX
     extended = (p[P_COIL_EXACT] != 0.0).any() or (p[P_DERIV_RATE] > 0.0).any()

@@ -118,8 +118,8 @@ def update_flat(t, t_next, y, p, spec, acc, n, ext):
     just after its 16-row ``y`` in memory took the scalar loop.
 
     Written without branches (every accumulator is stored, its old value where nothing
-    changes): the loop over the runs then vectorises like the right-hand side. With
-    branches it was a scalar loop costing a tenth of a batch step.
+    changes): the loop over the runs then vectorises like the right-hand side; with
+    branches it stays a scalar loop (docs/performance.md).
     """
     for k in range(n):
         was_active = acc[A_ACTIVE * n + k] != 0.0
