@@ -10,6 +10,7 @@ import math
 import numpy as np
 
 from ..cases.scenarios import Scenario
+from ..config import parse_config
 from ..model.layout import P_OMEGA
 from ..model.linear import closed_loop_matrix, sampled_closed_loop
 from ..sim.pack import pack_run
@@ -36,8 +37,6 @@ def rigid_equivalent(config):
                          axial_inertia=r.axial_inertia, bearing_span=a + b, bearing_a=a,
                          bearing_b=b, sensor_a=sa, sensor_b=sb, bearing_positions=None,
                          sensor_positions=None)
-    from ..config.machine import parse_config
-
     return parse_config(data, source=f"{config.name} (rigid equivalent)")
 
 

@@ -15,6 +15,10 @@ import sys
 import threading
 from pathlib import Path
 
+import ambrotor as amb
+
+from . import compute
+
 __all__ = ["Worker", "main"]
 
 FUNCTIONS = ("campbell_data", "sensitivity_data", "capacity_data")
@@ -29,8 +33,6 @@ class Worker:
         self.lock = threading.Lock()
 
     def _start(self):
-        import ambrotor as amb
-
         env = dict(os.environ)
         src = str(Path(amb.__file__).resolve().parent.parent)
         env["PYTHONPATH"] = os.pathsep.join([src] + ([env["PYTHONPATH"]]
@@ -40,8 +42,6 @@ class Worker:
 
     def call(self, name: str, config):
         """``compute.<name>(config)`` in the worker process."""
-        import ambrotor as amb
-
         with self.lock:
             if self.proc is None or self.proc.poll() is not None:
                 self._start()
@@ -63,10 +63,6 @@ class Worker:
 
 
 def main() -> int:
-    import ambrotor as amb
-
-    from . import compute
-
     stdin, stdout = sys.stdin.buffer, sys.stdout.buffer
     sys.stdout = sys.stderr  # nothing but the answers on the pipe
     while True:

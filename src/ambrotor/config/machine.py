@@ -34,6 +34,7 @@ from .shaft import (
     ShaftConfig,
     build_shaft,
     rigid_body_from_shaft,
+    rotor_levers,
 )
 
 __all__ = [
@@ -428,8 +429,6 @@ class MachineConfig(Section):
         a = z_A - z_cm, b = z_cm - z_B from the axial positions."""
         if self.shaft is None:
             return self.rotor.distances
-        from .shaft import rotor_levers
-
         return rotor_levers(self.structure().z_cm, self.rotor.bearing_positions,
                             self.rotor.sensor_positions)
 

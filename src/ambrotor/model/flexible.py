@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..config import ConfigError
 from ..structure import ModalModel, reduce
 from .layout import (
     NB_MAX,
@@ -64,8 +65,6 @@ def modal_model(config) -> ModalModel | None:
     try:
         return _modal_model(key, config)
     except ValueError as err:
-        from ..config import ConfigError
-
         raise ConfigError(str(err)) from None
 
 
