@@ -1,7 +1,8 @@
 """ambrotor: rotors on active magnetic bearings.
 
-Nonlinear model of a rigid rotor (4 DOF, gyroscopic) on four electromagnet pairs with their
-coil circuits, controller design, compiled simulation, performance indices and reports.
+Nonlinear model of a rigid rotor (4 DOF, gyroscopic) or a modally reduced flexible one on
+four electromagnet pairs with their coil circuits, controller design, compiled simulation,
+performance indices, design-review analyses, sweeps, reports and a live design page.
 
 The public API is this module's :data:`__all__`::
 
@@ -12,7 +13,12 @@ The public API is this module's :data:`__all__`::
 The package is layered, each subpackage importing only those below it (checked by
 import-linter, ``[tool.importlinter]`` in pyproject.toml)::
 
-    cli -> report -> sweep -> analysis -> sim -> control -> cases -> solvers -> model -> config
+    cli -> app -> report -> sweep -> analysis -> sim -> control -> cases -> solvers
+        -> model -> config -> structure
+
+``cli`` (the ``ambrotor`` command) and ``app`` (the live design page) use only this
+top-level API; ``structure`` (shaft elements, disks, modal reduction, ROSS files) is plain
+NumPy/SciPy under the configuration, which builds a flexible rotor's shaft from it.
 
 Configurations and errors are imported with the package; every other name is imported
 the first time it is used, so that ``import ambrotor`` (and ``ambrotor --help``) does not
