@@ -59,8 +59,8 @@ def extract(rev: str, name: str, into: Path) -> None:
     subprocess.run(["tar", "-x", "-C", str(tmp)], input=archive, check=True)
     shutil.move(str(tmp / "src" / "ambrotor"), dest)
     shutil.rmtree(tmp)
-    # Revisions before 2026-12-17 imported their lazy public names absolutely (from
-    # "ambrotor.", i.e. the installed package, not this copy): made relative here.
+    # Older revisions imported their lazy public names absolutely (from "ambrotor.", i.e.
+    # the installed package, not this copy): made relative here.
     init = dest / "__init__.py"
     init.write_text(init.read_text().replace('import_module(f"ambrotor.{module}")',
                                              'import_module(f".{module}", __name__)'))

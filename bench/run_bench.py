@@ -65,9 +65,9 @@ SINGLE_DURATION = 1.0
 BATCH_DURATION = 0.3
 BASELINE_REPEATS = 9
 """Repeats of each batch baseline, each bracketed by two of our calls (median of the
-per-repeat ratios). Until commit 3fe1254: 3 repeats of all 3000 steps, 16-19 s each, whose
+per-repeat ratios). Short repeats: three repeats of all 3000 steps, 16-19 s each, gave
 ratios spread over up to 30 % within one run (the VM drifted during a repeat, unseen by
-our 0.6 s calls around it)."""
+our calls around it); see bench/README.md, "The protocol"."""
 BASELINE_STEPS = 1000
 """Steps timed per baseline repeat in the full mode (scaled to the run's 3000)."""
 SCENARIO = "fig9_step"
@@ -418,11 +418,10 @@ def bench_single_sampled(cfg, quick, log):
     if err_tuned <= err_ours:
         cands.append((t_sp_tuned, "first_step = dt"))
     t_best, best_variant = min(cands)
-    # Ours again after the scipy baselines (about 7 s later), the time being the median of
-    # both sets: 9 back-to-back calls of 2 ms sample one instant of a VM whose speed
-    # changes by up to 2.4x for seconds at a time. (Since commit 6b48608; until 3fe1254,
-    # one set: at 14:03 UTC on 2026-12-16 it gave 5.43 ms in a slow moment, while the same
-    # code took 2.2 ms in a separate process minutes later.)
+    # Ours again after the scipy baselines (seconds later), the time being the median of
+    # both sets: 9 back-to-back calls of a few ms sample one instant of a VM whose speed
+    # changes by up to 2.4x for seconds at a time (one set alone once read 2.5x the time
+    # the same code took in a separate process minutes later).
     t_before, times_before = t_ours, times_ours
     _, times_after, _ = median_time(ours, repeats)
     times_ours = times_before + times_after
