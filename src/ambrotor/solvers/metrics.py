@@ -27,6 +27,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.jit import JIT, JIT_INLINE, is_nan, njit, not_finite
+from ..model.kinematics import lever_displacements
 from ..model.layout import (
     A_ACTIVE,
     A_ORB_MAX,
@@ -41,6 +42,15 @@ from ..model.layout import (
     A_TOUCH_T,
     A_WIN1,
     A_WIN2,
+    I_ORBIT,
+    I_OVERSHOOT,
+    I_PEAK_CURRENT,
+    I_PEAK_DISP,
+    I_PEAK_POWER,
+    I_SETTLE,
+    I_STABLE,
+    I_TOUCH_AXIS,
+    I_TOUCH_T,
     INDEX_NAMES,
     N_ACC,
     N_INDICES,
@@ -108,8 +118,8 @@ def update_flat(t, t_next, y, p, spec, acc, n, ext):
     just after its 16-row ``y`` in memory took the scalar loop.
 
     Written without branches (every accumulator is stored, its old value where nothing
-    changes): the loop over the runs then vectorises like the right-hand side. With
-    branches it was a scalar loop costing a tenth of a batch step.
+    changes): the loop over the runs then vectorises like the right-hand side; with
+    branches it stays a scalar loop (docs/performance.md).
     """
     for k in range(n):
         was_active = acc[A_ACTIVE * n + k] != 0.0
@@ -127,17 +137,13 @@ def update_flat(t, t_next, y, p, spec, acc, n, ext):
         q = yc if coord == S_YC else xc
         q = th if coord == S_TH else q
         q = ph if coord == S_PH else q
-        # local displacements and their deviations from the local set-points
-        xa = xc + a * th
-        xb = xc - b * th
-        ya = yc + a * ph
-        yb = yc - b * ph
-        r_x = p[P_REF_XC * n + k]
-        r_t = p[P_REF_TH * n + k]
-        r_y = p[P_REF_YC * n + k]
-        r_p = p[P_REF_PH * n + k]
-        dev = max(abs(xa - r_x - a * r_t), abs(xb - r_x + b * r_t),
-                  abs(ya - r_y - a * r_p), abs(yb - r_y + b * r_p))
+        # local displacements and their deviations from the local set-points (the same
+        # lever arms applied to the set-points of the centre and the tilts)
+        xa, xb, ya, yb = lever_displacements(xc, yc, th, ph, a, b)
+        rxa, rxb, rya, ryb = lever_displacements(
+            p[P_REF_XC * n + k], p[P_REF_YC * n + k], p[P_REF_TH * n + k],
+            p[P_REF_PH * n + k], a, b)
+        dev = max(abs(xa - rxa), abs(xb - rxb), abs(ya - rya), abs(yb - ryb))
         i1 = y[S_I1 * n + k]
         i2 = y[(S_I1 + 1) * n + k]
         i3 = y[(S_I1 + 2) * n + k]
@@ -204,20 +210,21 @@ def finalize_flat(spec, acc, out, n):
         finished = t_last >= t_end * (1.0 - 1e-9)
         growing = (acc[A_WIN2 * n + k]
                    > STABILITY_GROWTH * acc[A_WIN1 * n + k] + STABILITY_FLOOR)
-        out[0 * n + k] = 1.0 if (not touched and finished and not growing) else 0.0
-        out[1 * n + k] = touch_t
-        out[2 * n + k] = acc[A_TOUCH_AXIS * n + k]
-        out[3 * n + k] = max(acc[A_QMAX * n + k] / abs(r) - 1.0, 0.0) if r != 0.0 else np.nan
+        out[I_STABLE * n + k] = 1.0 if (not touched and finished and not growing) else 0.0
+        out[I_TOUCH_T * n + k] = touch_t
+        out[I_TOUCH_AXIS * n + k] = acc[A_TOUCH_AXIS * n + k]
+        out[I_OVERSHOOT * n + k] = (max(acc[A_QMAX * n + k] / abs(r) - 1.0, 0.0) if r != 0.0
+                                    else np.nan)
         settled = (not touched and spec[SP_SETTLE * n + k] != 0.0
                    and acc[A_SETTLE * n + k] <= t_last)
-        out[4 * n + k] = acc[A_SETTLE * n + k] if settled else np.nan
-        out[5 * n + k] = acc[A_PEAK_DISP * n + k]
-        out[6 * n + k] = acc[A_PEAK_CURRENT * n + k]
-        out[7 * n + k] = acc[A_PEAK_POWER * n + k]
+        out[I_SETTLE * n + k] = acc[A_SETTLE * n + k] if settled else np.nan
+        out[I_PEAK_DISP * n + k] = acc[A_PEAK_DISP * n + k]
+        out[I_PEAK_CURRENT * n + k] = acc[A_PEAK_CURRENT * n + k]
+        out[I_PEAK_POWER * n + k] = acc[A_PEAK_POWER * n + k]
         orb_max = acc[A_ORB_MAX * n + k]
         orb_min = acc[A_ORB_MIN * n + k]
-        out[8 * n + k] = (0.5 * (orb_max - orb_min) if (not touched and orb_max >= orb_min)
-                          else np.nan)
+        out[I_ORBIT * n + k] = (0.5 * (orb_max - orb_min)
+                                if (not touched and orb_max >= orb_min) else np.nan)
 
 
 @njit(**JIT)
