@@ -54,6 +54,7 @@ from .bending import bending_at, bending_rates, bending_scratch, n_bending
 from .jit import JIT, JIT_INLINE, layout_entries, njit
 from .kinematics import lever_displacements
 from .layout import (
+    N_SIGNALS,
     P_A,
     P_ANTIWINDUP,
     P_B,
@@ -204,8 +205,8 @@ def _sensor_displacements(phase, y, p, meas, k, n):
 # Inlined into the lanes under ``if ext:``. numba types and compiles that branch into the
 # 16-row kernels too (it prunes no branch on an argument, literal or not); inlined rather
 # than called all the same, because a call per run keeps the loop over the runs from
-# vectorising, and the empty-cache compilation measured the same either way (93 against
-# 98 s of CPU time for a first simulate and batch on a loaded 2-core AMD EPYC).
+# vectorising, and the empty-cache compilation costs the same either way
+# (docs/performance.md).
 # Per run they blend, without branches (see _axis).
 
 @njit(**JIT_INLINE)
@@ -326,7 +327,7 @@ def _control_lane(phase, y, p, meas, u, k, n, ext, per_axis):
                         + p[r + 12 * n] * s15)
         return
     for j in range(4):
-        r = (P_KMAT + 16 * j) * n + k
+        r = (P_KMAT + N_SIGNALS * j) * n + k
         u[j * n + k] = (p[r] * s0 + p[r + n] * s1 + p[r + 2 * n] * s2 + p[r + 3 * n] * s3
                         + p[r + 4 * n] * s4 + p[r + 5 * n] * s5 + p[r + 6 * n] * s6
                         + p[r + 7 * n] * s7 + p[r + 8 * n] * s8 + p[r + 9 * n] * s9
@@ -470,10 +471,10 @@ def per_axis_gains(p, n):
     voltage j reads only the integral, displacement, rate and current of axis j (KMAT[j, m]
     is 0 wherever m % 4 != j)."""
     for j in range(4):
-        for m in range(16):
+        for m in range(N_SIGNALS):
             if m % 4 != j:
                 for k in range(n):
-                    if p[(P_KMAT + 16 * j + m) * n + k] != 0.0:
+                    if p[(P_KMAT + N_SIGNALS * j + m) * n + k] != 0.0:
                         return False
     return True
 
@@ -612,10 +613,8 @@ def local_displacements(states, p, out):
     b = p[P_B]
     nb = n_bending(p, 0, 1, states.shape[1])
     for i in range(states.shape[0]):
-        out[i, 0] = states[i, S_XC] + a * states[i, S_TH]
-        out[i, 1] = states[i, S_XC] - b * states[i, S_TH]
-        out[i, 2] = states[i, S_YC] + a * states[i, S_PH]
-        out[i, 3] = states[i, S_YC] - b * states[i, S_PH]
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = lever_displacements(
+            states[i, S_XC], states[i, S_YC], states[i, S_TH], states[i, S_PH], a, b)
         for j in range(nb):  # the bending at the bearings (flexible rotor)
             out[i, 0] += p[P_FLEX_A + j] * states[i, S_EX + j]
             out[i, 1] += p[P_FLEX_B + j] * states[i, S_EX + j]

@@ -366,7 +366,7 @@ def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, 
     acck = np.empty(acc.shape[0])
     for k in range(y.shape[1]):
         # element loops, not slice copies: a slice assignment compiles numba's shape-check
-        # and error-message code (about 5 s of an empty-cache first run)
+        # and error-message code, seconds of an empty-cache first run
         for j in range(ns):
             yk[j] = y[j, k]
         for j in range(p.shape[0]):
