@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import one_dof_poles
 
 from ambrotor import (
     Scenario,
@@ -32,6 +33,7 @@ from ambrotor.sweep.analysis import stability_map_data
 EXAMPLES = Path(__file__).resolve().parents[2] / "examples" / "sweeps"
 HARDWARE = ("bearing.gap", "bearing.bias_current", "bearing.turns")
 K1, K4 = 1.22e7, -81.9  # the gains gains.toml leaves at Table 2's values
+K2_T2, K3_T2 = 2.59e5, 3.21e3  # Table 2's K2, K3 (held in the K1/K4 sweeps)
 
 
 def run_cli(argv):
@@ -141,6 +143,87 @@ def test_cli_grid_over_gains_equals_the_batch(tmp_path, l75):
     by_gain = {(float(a), float(b)): bool(s) for a, b, s in
                zip(table["control.K2"], table["control.K3"], table["stable"])}
     assert by_gain[(1e5, 1e3)] is False and by_gain[(3e5, 5e3)] is True
+
+
+def _translation_growth(l75, gains) -> float:
+    """Largest real part (1/s) of the loop a yc impulse excites on the symmetric rotor: the
+    cylindrical 1-DOF loop of mass m/2 per bearing, from the closed form (the conical loop
+    stays at rest, its tilt exactly zero)."""
+    return one_dof_poles(l75.bearing, l75.rotor.mass / 2, gains).real.max()
+
+
+def _assert_cases_are_single_runs(l75, table, duration):
+    """Every row of a K1/K4 sweep equals the single run of the preset with those gains
+    (the 0.02 m/s yc impulse), indices to rounding; returns {(K1, K4): stable}."""
+    out = {}
+    for i in range(len(table["case"])):
+        cfg = _row_config(l75, table, i, ("control.K1", "control.K4"))
+        single = simulate(cfg, Scenario("impulse", "yc", 0.02), duration=duration).indices
+        assert bool(table["stable"][i]) == single.stable, i
+        np.testing.assert_allclose(_table_row(table, i), _indices_row(single), rtol=1e-9,
+                                   atol=1e-18, err_msg=f"case {i}")
+        # the disturbance reached the case: the 0.02 m/s kick moves yc by micrometres at least
+        assert single.peak_displacement > 1e-6, i
+        out[(float(table["control.K1"][i]), float(table["control.K4"][i]))] = single.stable
+    return out
+
+
+def test_sweep_file_over_K1_and_K4_equals_single_runs(tmp_path, l75):
+    """Per-case K1 (integral) and K4 (current) gains from a sweep file: each case is the
+    single run with those gains; the negated K1 (a pole near +34 1/s) and K4 = +81.9 (the
+    current loop R - K4 < 0, a pole near +1160 1/s) lose the rotor."""
+    path = tmp_path / "k1k4.toml"
+    path.write_text("""
+[sweep]
+name = "k1k4"
+duration = 0.2
+
+[grid]
+"control.K1" = [1.22e7, -1.22e7]
+"control.K4" = [-150.0, 81.9]
+
+[fixed]
+scenario = "impulse"
+axis = "yc"
+amplitude = 0.02
+""", encoding="utf-8")
+    out = tmp_path / "out"
+    status, stdout, stderr = run_cli(["sweep", path, "--no-figures", "--json", "--out", out])
+    assert status == 0, stderr
+    assert json.loads(stdout)["cases"] == 4
+    table = read_table(out / "table.parquet")
+    # C order over the grid keys as written: K4 varies fastest
+    np.testing.assert_array_equal(table["control.K1"], [1.22e7, 1.22e7, -1.22e7, -1.22e7])
+    np.testing.assert_array_equal(table["control.K4"], [-150.0, 81.9, -150.0, 81.9])
+    stable = _assert_cases_are_single_runs(l75, table, 0.2)
+    for (k1, k4), ok in stable.items():
+        growth = _translation_growth(l75, [k1, K2_T2, K3_T2, k4])
+        assert ok == bool(growth < 0), (k1, k4, growth)
+    assert stable == {(1.22e7, -150.0): True, (1.22e7, 81.9): False,
+                      (-1.22e7, -150.0): False, (-1.22e7, 81.9): False}
+    # K4 = +81.9 runs away through the current loop within milliseconds: touchdown
+    fast = np.asarray(table["control.K4"]) == 81.9
+    assert (np.asarray(table["touchdown_time"])[fast] < 0.05).all()
+
+
+def test_cli_grid_over_K1_and_K4_equals_single_runs(tmp_path, l75):
+    """``--grid control.K1=... --grid control.K4=...``: every case is the single run; the
+    (4e7, -250) corner's translation loop has a pole at +5.5 1/s (closed form) and loses
+    the rotor, the three others hold it."""
+    out = tmp_path / "g"
+    status, stdout, stderr = run_cli([
+        "sweep", "--grid", "control.K1=5e6,4e7", "--grid", "control.K4=-40,-250",
+        "--set", "scenario=impulse", "--set", "axis=yc", "--set", "amplitude=0.02",
+        "--duration", "0.25", "--no-figures", "--json", "--out", out])
+    assert status == 0, stderr
+    assert json.loads(stdout)["cases"] == 4
+    table = read_table(out / "table.parquet")
+    stable = _assert_cases_are_single_runs(l75, table, 0.25)
+    assert set(stable) == {(5e6, -40.0), (5e6, -250.0), (4e7, -40.0), (4e7, -250.0)}
+    growth = {k: _translation_growth(l75, [k[0], K2_T2, K3_T2, k[1]]) for k in stable}
+    assert growth[(4e7, -250.0)] > 5.0
+    assert max(g for k, g in growth.items() if k != (4e7, -250.0)) < -30.0
+    assert stable == {k: bool(g < 0) for k, g in growth.items()}
 
 
 def test_cli_random_tol_samples_method_and_dt(tmp_path, l75):
