@@ -263,6 +263,67 @@ def test_cli_random_tol_samples_method_and_dt(tmp_path, l75):
                                   ["rotor.speed_rpm"], t["rotor.speed_rpm"])
 
 
+# The --tol forms of docs/cli.md and their documented meaning: (option, key, distribution,
+# half-width (uniform) or standard deviation (normal) in SI units from the preset's nominal)
+TOL_FORMS = (
+    ("2%", "bearing.gap", "uniform", 0.02 * 5.75e-4),           # X%: uniform, relative
+    ("uniform:rel:0.05", "rotor.mass", "uniform", 0.05 * 3.0),
+    ("uniform:abs:4", "bearing.turns", "uniform", 4.0),          # 4 turns, not 4 x 182
+    ("normal:rel:0.03", "bearing.resistance", "normal", 0.03 * 5.0),
+    ("normal:abs:0.002", "bearing.bias_current", "normal", 0.002),  # 2 mA, not 0.2 % of 0.1 A
+)
+
+
+def test_cli_tol_forms_draw_the_documented_distributions(tmp_path, l75):
+    """Each --tol form draws around the preset's nominal value with the documented law and
+    width: 4000 draws, compared with the uniform or standard normal law by the
+    Kolmogorov-Smirnov distance (0.1 % critical value 1.95/sqrt(n)), the normal ones' sample
+    standard deviation within 3 standard errors (sqrt(1/(2n))) of 1 after scaling, the
+    uniform ones filling (-1, 1). A width read the other way (rel for abs, or the reverse)
+    scales the deviations by 10 to 700 and fails every check. Every column comes from its own
+    stream: the deviations of two keys are uncorrelated (|r| < 4/sqrt(n)), and a key's
+    draws depend on the seed and the key only, not on the other keys of the sweep."""
+    from scipy import stats
+
+    n = 4000
+    argv = ["sweep", "--samples", n, "--set", "scenario=step", "--set", "amplitude=1e-5",
+            "--duration", "1e-3", "--seed", "11", "--no-figures", "--no-progress"]
+    for form, key, _, _ in TOL_FORMS:
+        argv += ["--tol", f"{key}={form}"]
+    status, _, stderr = run_cli(argv + ["--out", tmp_path / "all"])
+    assert status == 0, stderr
+    table = read_table(tmp_path / "all" / "table.parquet")
+    assert len(table["case"]) == n
+    nominal = {"bearing.gap": l75.bearing.gap, "rotor.mass": l75.rotor.mass,
+               "bearing.turns": l75.bearing.turns, "bearing.resistance": l75.bearing.resistance,
+               "bearing.bias_current": l75.bearing.bias_current}
+    critical = 1.95 / np.sqrt(n)
+    deviations = {}
+    for form, key, dist, width in TOL_FORMS:
+        e = (np.asarray(table[key], dtype=float) - nominal[key]) / width
+        deviations[key] = e
+        if dist == "uniform":
+            assert np.abs(e).max() <= 1.0 + 1e-12, form
+            assert e.min() < -0.99 and e.max() > 0.99, form
+            law = stats.uniform(loc=-1.0, scale=2.0).cdf
+        else:
+            assert abs(e.std(ddof=1) - 1.0) < 3.0 / np.sqrt(2 * n), form
+            law = stats.norm.cdf
+        assert stats.kstest(e, law).statistic < critical, form
+        assert abs(e.mean()) < 4.0 * e.std() / np.sqrt(n), form
+    keys = list(deviations)
+    r = np.corrcoef(np.array([deviations[k] for k in keys]))
+    assert np.abs(r[np.triu_indices(len(keys), 1)]).max() < 4.0 / np.sqrt(n)
+    # the same seed with the bias-current tolerance alone: the same column
+    status, _, stderr = run_cli(["sweep", "--samples", n, "--tol",
+                                 "bearing.bias_current=normal:abs:0.002", "--set",
+                                 "amplitude=1e-5", "--duration", "1e-3", "--seed", "11",
+                                 "--no-figures", "--no-progress", "--out", tmp_path / "one"])
+    assert status == 0, stderr
+    np.testing.assert_array_equal(read_table(tmp_path / "one" / "table.parquet")
+                                  ["bearing.bias_current"], table["bearing.bias_current"])
+
+
 @pytest.mark.parametrize("argv, message", [
     (["--tol", "bearing.gap=3"], "expected uniform|normal:rel|abs:X, or X%"),
     (["--random", "rotor.speed_rpm=gauss:1:2"], "expected uniform:LOW:HIGH"),
