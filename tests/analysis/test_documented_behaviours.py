@@ -12,7 +12,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import closed_form_constants, one_dof_poles
+from conftest import closed_form_constants, one_dof_poles, one_dof_polynomial
 from scipy.optimize import brentq
 
 from ambrotor import (
@@ -21,14 +21,12 @@ from ambrotor import (
     dump_config,
     grade_eccentricity,
     max_static_load,
-    pack_run,
     runup,
     simulate,
     simulate_batch,
 )
 from ambrotor.analysis.runup import linear_orbit
 from ambrotor.model.layout import S_I1, S_WXC, S_XC
-from ambrotor.model.linear import closed_loop_matrix
 
 
 def _write(tmp_path, config, name="machine.toml"):
@@ -41,15 +39,6 @@ def _complex(pairs) -> np.ndarray:
     return np.array([complex(re, im) for re, im in pairs])
 
 
-def _same_poles(a, b, rtol=1e-7):
-    """Every pole of ``a`` has one of ``b`` within rtol of its modulus, and back."""
-    a, b = np.asarray(a), np.asarray(b)
-    assert a.size == b.size
-    for x, y in ((a, b), (b, a)):
-        for z in x:
-            assert np.min(np.abs(y - z)) <= rtol * max(abs(z), 1.0), (z, y)
-
-
 # --- design --compare ----------------------------------------------------------------------
 
 def test_design_compare_gives_the_configured_rotor_poles_and_gain_matrix(cli, l75):
@@ -57,12 +46,12 @@ def test_design_compare_gives_the_configured_rotor_poles_and_gain_matrix(cli, l7
     assert status == 0, err
     data = json.loads(out)
     assert set(data["rotor_poles"]) >= {"configured", "ackermann", "modal", "lqr", "pid"}
-    # the configured design: the closed loop of the rotor at rest and at its speed
+    # the configured design (Table 2's gains on every axis): the rotor's closed loop at rest
+    # and at its speed, from the closed-form loops (not the package's linearisation)
+    gains = l75.control.gains
     for where, rpm in (("rest", 0.0), ("running", l75.rotor.speed_rpm)):
-        cfg = l75.replace(rotor={"speed_rpm": rpm})
-        p, _, _ = pack_run(cfg, Scenario("initial", amplitude=0.0))
-        _same_poles(_complex(data["rotor_poles"]["configured"][where]),
-                    np.linalg.eigvals(closed_loop_matrix(p)))
+        _matched(_complex(data["rotor_poles"]["configured"][where]),
+                 _axis_feedback_rotor_poles(l75, gains, gains, rpm))
     # Table 2's per-axis feedback u_j = K1 w_j + K2 x_j + K3 v_j + K4 i_j over the signals
     # ordered (w of the four axes, x of the four, v, i)
     K = np.array(data["gain_matrix"])
@@ -71,13 +60,181 @@ def test_design_compare_gives_the_configured_rotor_poles_and_gain_matrix(cli, l7
         for kind, gain in enumerate(l75.control.gains):
             expected[j, 4 * kind + j] = gain
     np.testing.assert_array_equal(K, expected)
-    # every alternative design is stable at rest and at speed, and differs from Table 2's
-    for name in ("ackermann", "modal", "lqr", "pid"):
-        for where in ("rest", "running"):
-            poles = _complex(data["rotor_poles"][name][where])
-            assert poles.real.max() < 0, (name, where)
-        assert not np.allclose(np.sort_complex(_complex(data["rotor_poles"][name]["rest"]))[:4],
-                               np.sort_complex(_complex(data["rotor_poles"]["configured"]["rest"]))[:4])
+
+
+# Independent computations of the compared designs (closed forms, scipy's pole placement and
+# Riccati solver, a state-space model of the rigid rotor written out here): none goes
+# through the package's design, packing or linearisation.
+
+def _matched(got, want, rtol=1e-7):
+    """``got`` equals ``want`` as multisets: each pole of ``want`` paired with the nearest
+    unpaired pole of ``got``, within rtol of its modulus (+1)."""
+    got, want = list(np.asarray(got)), np.asarray(want)
+    assert len(got) == want.size, (len(got), want.size)
+    for z in want:
+        k = int(np.argmin([abs(g - z) for g in got]))
+        assert abs(got[k] - z) <= rtol * (abs(z) + 1.0), (z, got[k])
+        got.pop(k)
+
+
+def _requested_poles(overshoot=0.10, settling_time=0.1):
+    """docs/model.md: zeta = -ln Mp / sqrt(pi^2 + ln^2 Mp), omega_n = 4/(zeta ts); the
+    extra poles 5 and 10 times the dominant real part."""
+    lm = np.log(overshoot)
+    zeta = -lm / np.sqrt(np.pi**2 + lm**2)
+    wn = 4.0 / (zeta * settling_time)
+    sigma, wd = zeta * wn, wn * np.sqrt(1 - zeta**2)
+    return np.array([-sigma + 1j * wd, -sigma - 1j * wd, -5 * sigma, -10 * sigma])
+
+
+def _one_dof_plant(bearing, mass):
+    """States [w, x, v, i] of the centred 1-DOF bearing (eqs. 13-15): w' = x,
+    m v' = kx x - ki i, L0 i' = u - R i + (ki/2) v."""
+    c = closed_form_constants(bearing)
+    kx, ki, L0, R = c["kx"], c["ki"], c["L0"], bearing.resistance
+    A = np.array([[0, 1, 0, 0], [0, 0, 1, 0], [0, kx / mass, 0, -ki / mass],
+                  [0, 0, ki / (2 * L0), -R / L0]])
+    return A, np.array([[0.0], [0.0], [0.0], [1.0 / L0]])
+
+
+def _placed_gains(bearing, mass, poles):
+    """Gains u = +K [w, x, v, i] placing ``poles`` on the 1-DOF plant (scipy place_poles,
+    which returns K for u = -K x)."""
+    from scipy.signal import place_poles
+
+    A, B = _one_dof_plant(bearing, mass)
+    K = -place_poles(A, B, poles).gain_matrix.ravel()
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(A + B @ K[None, :])),
+                               np.sort_complex(poles), rtol=1e-9)
+    return K
+
+
+def _filtered_polynomial(bearing, mass, gains, rate, gyro=0.0):
+    """The 1-DOF loop with the PID's rate read through s r/(s + r):
+    M D s (s + r) + ki [K1 (s + r) + K2 s (s + r) + K3 r s^2 + (ki/2) s^2 (s + r)],
+    M = m s^2 + gyro s - kx, D = L0 s + R - K4."""
+    c = closed_form_constants(bearing)
+    kx, ki, L0, R = c["kx"], c["ki"], c["L0"], bearing.resistance
+    K1, K2, K3, K4 = gains
+    P = np.polymul(np.polymul([mass, gyro, -kx], [L0, R - K4]), [1.0, rate, 0.0])
+    ctrl = np.polyadd(np.polyadd(K1 * np.array([1.0, rate]), K2 * np.array([1.0, rate, 0.0])),
+                      np.polyadd([K3 * rate, 0.0, 0.0], 0.5 * ki * np.array([1.0, rate, 0, 0])))
+    return np.polyadd(P, ki * ctrl)
+
+
+def _axis_feedback_rotor_poles(config, translation, conical, speed_rpm, rate=None):
+    """Poles of the symmetric rotor (collocated sensors) under the same per-axis feedback on
+    every bearing axis: two cylindrical loops (mass m/2, gains ``translation``) and the
+    conical pair, mass Jr/(2 a^2) with gains ``conical``, coupled at speed into forward and
+    backward whirl by the gyroscopic term -/+ j Ja Omega/(2 a^2) (conftest's model)."""
+    r, b = config.rotor, config.bearing
+    a = r.bearing_span / 2
+    mt = r.radial_inertia / (2 * a * a)
+    g = r.axial_inertia * speed_rpm * np.pi / 30.0 / (2 * a * a)
+
+    def roots(mass, gains, gyro=0.0):
+        if rate is None:
+            return np.roots(one_dof_polynomial(b, mass, gains, gyro=gyro))
+        return np.roots(_filtered_polynomial(b, mass, gains, rate, gyro))
+
+    cyl = roots(r.mass / 2, translation)
+    return np.concatenate([cyl, cyl, roots(mt, conical, 1j * g), roots(mt, conical, -1j * g)])
+
+
+def _rotor_state_space(config, speed_rpm):
+    """The linearised rigid rotor (docs/model.md, eqs. 20-24) written out here: per plane
+    states [w_c, w_t, q_c, q_t, v_c, v_t, i_A, i_B] (centre and slope), the planes x then
+    y; inputs the four coil voltages. Bearing forces kx x_j - ki i_j at x_j = q_c +/- a q_t,
+    coil L0 i_j' = u_j - R i_j + (ki/2) x_j'; tilts J_r theta'' = a f_A - b f_B -
+    Ja Omega phi', J_r phi'' = a g_A - b g_B + Ja Omega theta'."""
+    r, b = config.rotor, config.bearing
+    c = closed_form_constants(b)
+    kx, ki, L0, R = c["kx"], c["ki"], c["L0"], b.resistance
+    a = bb = r.bearing_span / 2
+    m, Jr = r.mass, r.radial_inertia
+    A = np.zeros((16, 16))
+    B = np.zeros((16, 4))
+    for plane in (0, 1):
+        o = 8 * plane
+        wc, wt, qc, qt, vc, vt, iA, iB = range(o, o + 8)
+        A[wc, qc] = A[wt, qt] = A[qc, vc] = A[qt, vt] = 1.0
+        # f_A = kx (qc + a qt) - ki iA, f_B = kx (qc - b qt) - ki iB
+        A[vc, qc] = 2 * kx / m
+        A[vc, qt] = kx * (a - bb) / m
+        A[vc, iA] = A[vc, iB] = -ki / m
+        A[vt, qc] = kx * (a - bb) / Jr
+        A[vt, qt] = kx * (a * a + bb * bb) / Jr
+        A[vt, iA], A[vt, iB] = -a * ki / Jr, bb * ki / Jr
+        for coil, lever in ((iA, a), (iB, -bb)):
+            A[coil, coil] = -R / L0
+            A[coil, vc] = ki / (2 * L0)
+            A[coil, vt] = lever * ki / (2 * L0)
+            B[coil, 2 * plane + (coil - iA)] = 1.0 / L0
+    gyro = r.axial_inertia * speed_rpm * np.pi / 30.0 / Jr
+    A[5, 13] = -gyro  # theta'' ... - Ja Omega phi' / Jr
+    A[13, 5] = gyro
+    return A, B
+
+
+def _lqr_rest_gain(config):
+    """The LQR gain of docs/model.md on the rotor at rest, by scipy's Riccati solver:
+    Bryson weights 1/max^2 of lqr_state_max on the integral, displacement and rate of each
+    coordinate (a slope weighted by the displacement it gives at the farther bearing, i.e.
+    max/lever) and on the currents, 1/lqr_voltage_max^2 on each voltage."""
+    from scipy.linalg import solve_continuous_are
+
+    c = config.control
+    A, B = _rotor_state_space(config, 0.0)
+    lever = config.rotor.bearing_span / 2
+    w, x, v, i = c.lqr_state_max
+    plane = np.array([1 / w**2, lever**2 / w**2, 1 / x**2, lever**2 / x**2, 1 / v**2,
+                      lever**2 / v**2, 1 / i**2, 1 / i**2])
+    Q = np.diag(np.concatenate([plane, plane]))
+    Rw = np.eye(4) / c.lqr_voltage_max**2
+    P = solve_continuous_are(A, B, Q, Rw)
+    return np.linalg.solve(Rw, B.T @ P)  # u = -K z
+
+
+def test_design_compare_alternatives_equal_independent_designs(cli, l75):
+    """``design --compare``: the Ackermann, modal, PID and LQR rotor poles at rest and at the
+    configured speed, each from an independent computation of that design: pole placement
+    by scipy on the 1-DOF plant (the rotor mass for Ackermann and PID, the mode's equivalent
+    mass per bearing for modal: m/2 and Jr/(2 a^2)); the rotor's loops from the closed-form
+    polynomials (with the derivative filter s r/(s + r), r = 2 pi 1000 1/s, for the PID); the
+    LQR by scipy's Riccati solver on a rigid-rotor state space written out here."""
+    status, out, err = cli(["design", "--compare", "--json"])
+    assert status == 0, err
+    got = {name: {k: _complex(v) for k, v in d.items()}
+           for name, d in json.loads(out)["rotor_poles"].items()}
+    requested = _requested_poles()
+    r = l75.rotor
+    a = r.bearing_span / 2
+    speeds = {"rest": 0.0, "running": r.speed_rpm}
+
+    ackermann = _placed_gains(l75.bearing, r.mass, requested)
+    translation = _placed_gains(l75.bearing, r.mass / 2, requested)
+    conical = _placed_gains(l75.bearing, r.radial_inertia / (2 * a * a), requested)
+    rate = 2 * np.pi * 1000.0
+    for where, rpm in speeds.items():
+        _matched(got["ackermann"][where],
+                 _axis_feedback_rotor_poles(l75, ackermann, ackermann, rpm))
+        _matched(got["modal"][where],
+                 _axis_feedback_rotor_poles(l75, translation, conical, rpm))
+        _matched(got["pid"][where],
+                 _axis_feedback_rotor_poles(l75, ackermann, ackermann, rpm, rate=rate),
+                 rtol=1e-6)
+    # modal control at rest: each of the four mode loops has exactly the requested poles
+    _matched(got["modal"]["rest"], np.tile(requested, 4))
+    # the Ackermann design on the full 3 kg puts the rotor's half-mass loops elsewhere
+    assert np.abs(np.sort_complex(got["ackermann"]["rest"])[:4].real
+                  - np.sort_complex(requested).real).max() > 10.0
+    # the PID's four filter poles lie near -r, far left of the rotor's
+    assert (got["pid"]["rest"].real < -0.5 * rate).sum() == 4
+
+    K = _lqr_rest_gain(l75)
+    for where, rpm in speeds.items():
+        A, B = _rotor_state_space(l75, rpm)
+        _matched(got["lqr"][where], np.linalg.eigvals(A - B @ K), rtol=1e-6)
 
 
 # --- capacity ---------------------------------------------------------------------------
