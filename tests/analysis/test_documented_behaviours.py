@@ -418,7 +418,8 @@ def test_runup_linear_orbit_against_the_one_dof_loop(l75):
 # --- BatchResult: unstable count and pandas -----------------------------------------------
 
 def test_batch_result_to_pandas_and_unstable(l75):
-    pd = pytest.importorskip("pandas")
+    import pandas as pd  # a declared dependency: a missing pandas fails here, no skip
+
     res = simulate_batch(l75, {"scenario": "step", "amplitude": [1e-4, 4.5e-4],
                                "duration": 0.3})
     df = res.to_pandas()

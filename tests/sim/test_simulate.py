@@ -538,6 +538,35 @@ def test_to_csv(tmp_path, short_run):
     assert [p.name for p in tmp_path.iterdir()] == ["run.csv"]
 
 
+def test_to_pandas_is_the_time_series_by_name_and_unit(l75, short_run):
+    """README: ``res.to_pandas()``: a DataFrame indexed by time (s), one column per signal
+    named ``name [unit]``: the 16 states, the four bearing displacements and the four
+    voltages, with the values of the result's arrays."""
+    import pandas as pd
+
+    r = short_run
+    df = r.to_pandas()
+    assert isinstance(df, pd.DataFrame) and df.index.name == "t [s]"
+    np.testing.assert_array_equal(df.index.to_numpy(), r.t)
+    expected = (["int_xc [m s]", "xc [m]", "vxc [m/s]", "int_yc [m s]", "yc [m]", "vyc [m/s]",
+                 "int_theta [rad s]", "theta [rad]", "omega_theta [rad/s]", "int_phi [rad s]",
+                 "phi [rad]", "omega_phi [rad/s]", "i1 [A]", "i2 [A]", "i3 [A]", "i4 [A]"]
+                + [f"{ax} [m]" for ax in ("xA", "xB", "yA", "yB")]
+                + [f"u_{ax} [V]" for ax in ("xA", "xB", "yA", "yB")])
+    assert list(df.columns) == expected
+    assert df.shape == (len(r.t), 24)
+    np.testing.assert_array_equal(df.iloc[:, :16].to_numpy(), r.states)
+    np.testing.assert_array_equal(df[[f"{ax} [m]" for ax in ("xA", "xB", "yA", "yB")]]
+                                  .to_numpy(), r.displacements)
+    np.testing.assert_array_equal(df[[f"u_{ax} [V]" for ax in ("xA", "xB", "yA", "yB")]]
+                                  .to_numpy(), r.voltages)
+    # the displacement column of bearing A is the kinematics x_c + a theta of its states
+    a = 0.5 * l75.rotor.bearing_span
+    np.testing.assert_allclose(df["xA [m]"], df["xc [m]"] + a * df["theta [rad]"],
+                               rtol=1e-14, atol=1e-20)
+    assert np.abs(df["theta [rad]"]).max() > 1e-6  # the 30 urad tilt step moved the rotor
+
+
 def test_to_mat(tmp_path, short_run):
     path = tmp_path / "run.mat"
     short_run.to_mat(path)
