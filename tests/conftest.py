@@ -138,6 +138,49 @@ def rotor_axis_sensitivity(config, s, speed_rpm=None) -> np.ndarray:
     return 0.5 * (one_dof_sensitivity(b, r.mass / 2, K, s) + conical)
 
 
+def one_dof_nonlinear(bearing, mass, gains, *, t_end, v0=0.0, step=0.0, exact=False,
+                      t_eval=None, stop_at=None, dense_output=False):
+    """The nonlinear 1-DOF bearing of docs/model.md integrated by scipy (LSODA, rtol 1e-12):
+    a mass ``mass`` (kg) between the two coils, eq. 12 (``exact`` False, states [w, x, v, i])
+    or eq. 11 (states [w, x, v, i1, i2], u1 = u, u2 = -u, the controller reading
+    (i1 - i2)/2). w' = x - r with the set-point ``step`` r (m), the initial speed ``v0``
+    (m/s), u = K1 w + K2 x + K3 v + K4 i. ``stop_at`` (m): end when x reaches it;
+    ``t_eval`` and ``dense_output`` as for ``solve_ivp``.
+
+    Written here from the equations, apart from the package's model code, so that tests
+    check the rotor against it. Returns scipy's solution object (``t``, ``y``, ``t_events``).
+    """
+    from scipy.integrate import solve_ivp
+
+    c = closed_form_constants(bearing)
+    K0, h, I0, R = c["K0"], bearing.gap, bearing.bias_current, bearing.resistance
+    K1, K2, K3, K4 = gains
+
+    def rhs(t, y):
+        w, x, v = y[:3]
+        if exact:
+            i1, i2 = y[3], y[4]
+            u = K1 * w + K2 * x + K3 * v + K4 * 0.5 * (i1 - i2)
+        else:
+            i1 = y[3]
+            i2 = -i1
+            u = K1 * w + K2 * x + K3 * v + K4 * i1
+        force = 0.5 * K0 * ((I0 + i2) ** 2 / (h - x) ** 2 - (I0 + i1) ** 2 / (h + x) ** 2)
+        d = [x - step, v, force / mass, (h + x) / K0 * (u - R * i1) + v * (I0 + i1) / (h + x)]
+        if exact:
+            d.append((h - x) / K0 * (-u - R * i2) - v * (I0 + i2) / (h - x))
+        return d
+
+    events = None
+    if stop_at is not None:
+        def events(t, y):
+            return y[1] - stop_at
+        events.terminal = True
+    y0 = [0.0, 0.0, v0, 0.0] + ([0.0] if exact else [])
+    return solve_ivp(rhs, (0.0, t_end), y0, method="LSODA", rtol=1e-12, atol=1e-16,
+                     t_eval=t_eval, events=events, dense_output=dense_output)
+
+
 def run_cli(argv) -> tuple[int, str, str]:
     """Run ``ambrotor.cli.main(argv)`` in-process; return (status, stdout, stderr)."""
     from ambrotor.cli import main

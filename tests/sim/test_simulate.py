@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import closed_form_constants, one_dof_polynomial
+from conftest import closed_form_constants, one_dof_nonlinear, one_dof_polynomial
 from numba import njit
 from scipy.io import loadmat
 from scipy.linalg import expm
@@ -387,16 +387,42 @@ def test_unbalance_orbit_agrees_with_the_linear_steady_state(l75, unbalance_run)
 
 # --- touchdown ------------------------------------------------------------------------------
 
+@pytest.fixture(scope="module")
+def impulse_crossing(l75):
+    """The 1 m/s xc impulse on the symmetric rotor as the nonlinear 1-DOF bearing of mass m/2
+    (conftest.one_dof_nonlinear, scipy): integrated until x reaches the gap less 1e-6 of it
+    (the coil force diverges at the gap itself); ``t_events`` holds that time and ``sol``
+    the trajectory. The crossing must lie well inside a 0.1 ms sample interval, so that
+    the sample of touchdown does not hang on the integrators' error."""
+    h = l75.bearing.clearance
+    sol = one_dof_nonlinear(l75.bearing, l75.rotor.mass / 2, l75.control.gains, t_end=2e-3,
+                            v0=1.0, stop_at=h * (1 - 1e-6), dense_output=True)
+    t = sol.t_events[0][0]
+    assert 0.1 < (t / 1e-4) % 1.0 < 0.9, t
+    return sol
+
+
 @pytest.mark.parametrize("method", [
     "rk4",
     "dopri5",
 ])
-def test_large_impulse_touches_down(l75, method):
+def test_large_impulse_touches_down(l75, method, impulse_crossing):
     r = simulate(l75, Scenario("impulse", "xc", 1.0), duration=0.05, method=method)
     ind = r.indices
-    assert ind.touchdown_time is not None
-    assert 0 < ind.touchdown_time < 2e-3
-    assert ind.touchdown_axis in ("xA", "xB")
+    # the first sample at or after the 1-DOF crossing time (0.28 ms: the coils' pull, which
+    # grows as (h - x)^-2, brings the rotor in faster than the 0.575 ms of free flight)
+    dt = r.t[1] - r.t[0]
+    crossing = impulse_crossing.t_events[0][0]
+    assert ind.touchdown_time == pytest.approx(dt * np.ceil(crossing / dt), abs=1e-12)
+    # on the way there the rotor follows the 1-DOF bearing (RK4 at 0.1 ms: to 1 %)
+    n = len(r.t) - 1
+    want = impulse_crossing.sol(r.t[1:n])[1]
+    np.testing.assert_allclose(r["xc"][1:n], want, rtol=1e-6 if method == "dopri5" else 1e-2)
+    # the pure translation moves xA and xB alike (the tilt stays at rounding level, 1e-21
+    # rad): both reach the clearance at that sample, and the first axis in the order xA,
+    # xB, yA, yB is reported
+    assert np.abs(r["theta"]).max() < 1e-15
+    assert ind.touchdown_axis == "xA"
     assert ind.stable is False
     assert ind.settling_time is None and ind.orbit_amplitude is None
     # the run stops at the touchdown sample
@@ -450,15 +476,19 @@ def test_batch_equals_single_runs(l75, method, batch_without_bad):
     assert np.all(out[0] == 1.0)
 
 
-def test_touchdown_in_a_batch_leaves_its_neighbours_alone(l75, batch_without_bad):
+def test_touchdown_in_a_batch_leaves_its_neighbours_alone(l75, batch_without_bad,
+                                                          impulse_crossing):
     cases = BATCH[:3] + [BAD] + BATCH[3:]
     out = batch_indices(l75, cases, duration=0.1)
     np.testing.assert_allclose(np.delete(out, 3, axis=1), batch_without_bad, rtol=1e-12,
                                atol=0)
     bad = dict(zip(INDEX_NAMES, out[:, 3]))
     assert bad["stable"] == 0.0
-    assert bad["touchdown_axis"] in (0.0, 1.0)
-    assert 0 < bad["touchdown_time"] < 2e-3
+    # the same touchdown as the single run's: axis xA (0) at the first sample after the
+    # 1-DOF crossing time
+    assert bad["touchdown_axis"] == 0.0
+    crossing = impulse_crossing.t_events[0][0]
+    assert bad["touchdown_time"] == pytest.approx(1e-4 * np.ceil(crossing / 1e-4), abs=1e-12)
 
 
 def test_simulate_arrays_with_mixed_durations(l75):
