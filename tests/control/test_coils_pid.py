@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import closed_form_constants
+from conftest import closed_form_constants, one_dof_nonlinear, rotor_axis_sensitivity
 
 from ambrotor import (
     ConfigError,
@@ -102,12 +102,20 @@ def test_exact_and_simplified_coils_agree_at_small_amplitude_only(l75, exact):
     # coil 2 follows -i to first order (the differential drive)
     i, j = e.states[:, S_I1], e.states[:, S_J1]
     assert np.max(np.abs(i + j)) < 1e-3 * np.max(np.abs(i))
-    # at the paper's 0.1 mm the approximation of eq. 12 shows (second order in x/h)
+    # at the paper's 0.1 mm the approximation of eq. 12 shows: the largest difference of the
+    # two models' xc, as a fraction of the step, is that of the nonlinear 1-DOF bearings of
+    # mass m/2 (conftest.one_dof_nonlinear, from the equations; 3.65e-4 here, each model's
+    # RK4 error 1.2e-9 of the step)
     big = Scenario("step", "xc", 1e-4)
     s = simulate(l75, big, duration=0.2)
     e = simulate(exact, big, duration=0.2)
     diff = np.max(np.abs(e["xc"] - s["xc"])) / 1e-4
-    assert 1e-5 < diff < 0.1
+    one_dof = [one_dof_nonlinear(l75.bearing, l75.rotor.mass / 2, l75.control.gains,
+                                 t_end=0.2, step=1e-4, exact=ex, t_eval=s.t).y[1]
+               for ex in (False, True)]
+    expected = np.max(np.abs(one_dof[1] - one_dof[0])) / 1e-4
+    assert diff == pytest.approx(expected, rel=1e-4)
+    assert expected > 1e-4  # far above the integration error
 
 
 @pytest.mark.parametrize("coils", ["exact", "simplified"])
@@ -328,21 +336,58 @@ def test_cli_design_reports_the_pid_filter_and_its_20_state_poles(tmp_path, pid,
 
 # --- review findings: single-feature linear analyses, coil-2 currents in the indices ----
 
+def _pid_axis_sensitivity(config, s, rate):
+    """ISO 14839-3 sensitivity of bearing axis xA of the symmetric rotor under the PID, from
+    its modes (as conftest.rotor_axis_sensitivity): a signal d added to the displacement
+    reaches the integral, the gain and the filtered rate, u = C(s) (x + d) + K4 i with
+    C = K1/s + K2 + K3 s r/(s + r); per loop S = (M D + ki^2 s/2)/(M D + ki C + ki^2 s/2),
+    M = m s^2 + gyro s - kx, D = L0 s + R - K4."""
+    b, r = config.bearing, config.rotor
+    c = closed_form_constants(b)
+    kx, ki, L0, R = c["kx"], c["ki"], c["L0"], b.resistance
+    K1, K2, K3, K4 = config.control.gains
+    a = r.bearing_span / 2
+    g = r.axial_inertia * r.speed_rpm * math.pi / 30.0 / (2 * a * a)
+    mt = r.radial_inertia / (2 * a * a)
+
+    def loop(mass, gyro):
+        MD = (mass * s**2 + gyro * s - kx) * (L0 * s + R - K4)
+        C = K1 / s + K2 + K3 * rate * s / (s + rate)
+        return (MD + 0.5 * ki * ki * s) / (MD + ki * C + 0.5 * ki * ki * s)
+
+    return 0.5 * loop(r.mass / 2, 0.0) + 0.25 * (loop(mt, -1j * g) + loop(mt, 1j * g))
+
+
+def _peak(fun):
+    """Largest |fun(j 2 pi f)| over 20 Hz .. 1 kHz (0.1 Hz grid, then a 0.1 mHz one)."""
+    f = np.linspace(20.0, 1000.0, 9801)
+    f0 = f[np.argmax(np.abs(fun(2j * math.pi * f)))]
+    f = np.linspace(f0 - 0.2, f0 + 0.2, 4001)
+    return float(np.abs(fun(2j * math.pi * f)).max())
+
+
 @pytest.mark.parametrize("which", ["exact", "pid"])
-def test_sensitivity_of_a_single_feature_model_is_stable_and_finite(l75, which):
+def test_sensitivity_of_a_single_feature_model_is_the_closed_form(l75, which):
+    """The exact coils change the linear loop only by decoupled common-mode poles: the peak
+    is the simplified model's closed form (conftest.rotor_axis_sensitivity). The PID's
+    filtered rate (1000 Hz) gives the closed form of _pid_axis_sensitivity. Both in zone A
+    (below 3)."""
     from ambrotor import sensitivity
 
     cfg = (l75.replace(model={"coils": "exact"}) if which == "exact"
            else l75.replace(control={"method": "pid"}))
     res = sensitivity(cfg)
-    base = sensitivity(l75)
+    if which == "exact":
+        expected = _peak(lambda s: rotor_axis_sensitivity(l75, s))
+    else:
+        rate = 2 * math.pi * 1000.0
+        expected = _peak(lambda s: _pid_axis_sensitivity(cfg, s, rate))
+        # the whole curve, not only its peak
+        np.testing.assert_allclose(res.response["xA"], _pid_axis_sensitivity(
+            cfg, 2j * math.pi * res.frequency_hz, rate), rtol=1e-8, atol=0)
     for ax in ("xA", "xB", "yA", "yB"):
-        # ISO 14839-3: zone A below a peak of 3 (9.5 dB), B below 4, C below 5, else D
-        assert math.isfinite(res.peak[ax]) and 1.0 < res.peak[ax] < 3.0
+        assert res.peak[ax] == pytest.approx(expected, rel=1e-6), ax
         assert res.zone[ax] == "A"
-        # the exact coils change the linear loop only by decoupled poles: same peak
-        if which == "exact":
-            assert res.peak[ax] == pytest.approx(base.peak[ax], rel=1e-4)
 
 
 def test_both_features_make_a_24_state_linear_model(l75):
