@@ -138,6 +138,45 @@ def rotor_axis_sensitivity(config, s, speed_rpm=None) -> np.ndarray:
     return 0.5 * (one_dof_sensitivity(b, r.mass / 2, K, s) + conical)
 
 
+def capacity_closed_form(config) -> float:
+    """Largest x load (N) on the centre of mass of the symmetric rotor (collocated sensors,
+    per-axis gains, centred equilibrium) at which its loops linearised there are stable, at
+    the configured speed; an independent path to ``max_static_load``.
+
+    The load puts i = F/(2 ki) on both x axes (the pair force at x = 0 is ki i); y carries
+    none. The cylindrical loops decouple (mass m/2: x loaded, y not). The conical loops,
+    mass mt = Jr/(2 a^2) per bearing, couple through the gyroscopic moment, g = Ja Omega /
+    (2 a^2): mt xA'' = f_A - g yA', mt yA'' = g_A + g xA', so with P_x, P_y the loops'
+    polynomials (:func:`one_dof_polynomial` at their currents) and D = L0 s + R - K4 the
+    pair's characteristic polynomial is P_x P_y + g^2 s^4 D^2. The limit is the first root
+    of the largest growth rate, scanned in 0.5 N steps and bisected.
+    """
+    from scipy.optimize import brentq
+
+    b, r, K = config.bearing, config.rotor, config.control.gains
+    c = closed_form_constants(b)
+    ki, L0, R = c["ki"], c["L0"], b.resistance
+    a = r.bearing_span / 2
+    mt = r.radial_inertia / (2 * a * a)
+    g = r.axial_inertia * r.speed_rpm * math.pi / 30.0 / (2 * a * a)
+    D = np.array([L0, R - K[3]])
+
+    def growth(load):
+        i = load / (2 * ki)
+        cyl = np.roots(one_dof_polynomial(b, r.mass / 2, K, current=i)).real.max()
+        conical = np.polyadd(np.polymul(one_dof_polynomial(b, mt, K, current=i),
+                                        one_dof_polynomial(b, mt, K)),
+                             g * g * np.polymul([1.0, 0, 0, 0, 0], np.polymul(D, D)))
+        return max(cyl, np.roots(conical).real.max())
+
+    assert growth(0.0) < 0, "unstable without load"
+    load = 0.0
+    while growth(load + 0.5) < 0:
+        load += 0.5
+        assert load < 1e4, "no limit below 10 kN"
+    return brentq(growth, load, load + 0.5, xtol=1e-12)
+
+
 def one_dof_nonlinear(bearing, mass, gains, *, t_end, v0=0.0, step=0.0, exact=False,
                       t_eval=None, stop_at=None, dense_output=False):
     """The nonlinear 1-DOF bearing of docs/model.md integrated by scipy (LSODA, rtol 1e-12):

@@ -12,7 +12,12 @@ import json
 
 import numpy as np
 import pytest
-from conftest import closed_form_constants, one_dof_poles, one_dof_polynomial
+from conftest import (
+    capacity_closed_form,
+    closed_form_constants,
+    one_dof_poles,
+    one_dof_polynomial,
+)
 from scipy.optimize import brentq
 
 from ambrotor import (
@@ -278,6 +283,22 @@ def test_capacity_at_rest_is_the_weaker_one_dof_loop(l75):
     assert res.first_unheld - res.max_static_load < 2e-3 * min(limits)
     # the conical loop (the larger effective mass here) loses stability first
     assert limits[1] < limits[0]
+
+
+@pytest.mark.parametrize("rpm", [0.0, 12000.0, 30000.0])
+def test_capacity_at_speed_is_the_gyroscopic_closed_form(l75, rpm):
+    """At speed the conical loops of the two planes couple gyroscopically (the loaded x
+    plane and the unloaded y plane differ): conftest.capacity_closed_form's coupled
+    polynomial. At rest it is the weaker 1-DOF loop of the test above; the gyroscopic
+    coupling lowers the limit (12.50 N at rest, about 12.1 N at 20 000 rpm)."""
+    cfg = l75.replace(rotor={"speed_rpm": rpm})
+    limit = capacity_closed_form(cfg)
+    res = max_static_load(cfg)
+    assert res.reason == "unstable"
+    assert res.max_static_load <= limit * (1 + 1e-9) and limit <= res.first_unheld * (1 + 1e-9)
+    assert res.first_unheld - res.max_static_load < 2e-3 * limit
+    if rpm > 0:
+        assert limit < capacity_closed_form(l75.replace(rotor={"speed_rpm": 0.0})) - 0.05
 
 
 def test_capacity_limited_by_the_amplifier_current(cli, tmp_path, l75):

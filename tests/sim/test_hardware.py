@@ -9,7 +9,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import closed_form_constants, one_dof_polynomial
+from conftest import capacity_closed_form, closed_form_constants, one_dof_polynomial
 
 from ambrotor import (
     Scenario,
@@ -184,7 +184,11 @@ def test_largest_static_load_is_a_stability_boundary(l75, capacity):
 
 
 def test_the_papers_10_newton_load_is_held_at_the_papers_bias(l75, capacity):
-    assert capacity.max_static_load > 10.0
+    # the gyroscopic closed form at 20 000 rpm (conftest.capacity_closed_form): 12.14 N,
+    # above the 10 N of Fig. 11
+    limit = capacity_closed_form(l75)
+    assert capacity.max_static_load <= limit * (1 + 1e-9) <= capacity.first_unheld * (1 + 2e-9)
+    assert limit > 10.0
     # at the centred equilibrium the pair force is ki i: the load's current is F/(2 ki)
     ki = closed_form_constants(l75.bearing)["ki"]
     assert capacity.control_current == pytest.approx(capacity.max_static_load / (2 * ki),
@@ -200,11 +204,15 @@ def test_capacity_grows_with_the_bias_current(l75, capacity):
     assert loads[1] == pytest.approx(capacity.max_static_load, rel=1e-9)
 
 
-def test_capacity_cli_json(cli):
+def test_capacity_cli_json(cli, l75, capacity):
     status, out, err = cli(["capacity", "--json"])
     assert status == 0, err
     data = json.loads(out)
-    assert data["max_static_load"] > 10.0 and data["reason"] == "unstable"
+    # the API's search, and the gyroscopic closed form within its 0.1 % bracket
+    assert data["max_static_load"] == capacity.max_static_load
+    assert data["first_unheld"] == capacity.first_unheld and data["reason"] == "unstable"
+    limit = capacity_closed_form(l75)
+    assert data["max_static_load"] <= limit * (1 + 1e-9) <= data["first_unheld"] * (1 + 2e-9)
 
 
 # --- controller designs -----------------------------------------------------------------
