@@ -40,7 +40,10 @@ def test_bracket_holds_in_single_runs(l75, step_limit, impulse_limit, which):
 def test_step_limit_is_inside_the_gap(l75, step_limit):
     lim = step_limit[0]
     assert (lim.kind, lim.axis, lim.unit) == ("step", "xc", "m")
-    assert lim.upper < l75.bearing.gap
+    # default upper end (docstring: the clearance for displacements): just inside the
+    # 0.575 mm clearance, where a step to the clearance itself would touch down at once
+    h = l75.bearing.clearance
+    assert h * (1 - 1e-5) < lim.upper < h
     # and well above the paper's 0.1 mm, which this model handles comfortably
     assert lim.amplitude > 1e-4
     assert _stable(l75, "step", "xc", 0.5 * lim.amplitude)
