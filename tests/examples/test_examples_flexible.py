@@ -60,12 +60,67 @@ def test_l75_flexible_keeps_the_preset_machine(l75_flexible, l75):
     assert (l75_flexible.shaft.modes, l75_flexible.shaft.damping_ratio) == (4, 0.002)
 
 
+def _beam_free_free_hz(config, shear: bool, rotary: bool, sub: int = 4) -> np.ndarray:
+    """Free-free bending frequencies (Hz) of the example's shaft and disks from a finite
+    element model written here: cubic Hermite beam elements (each of the file's elements
+    cut in ``sub``), the consistent translational mass rho A L/420 [...], with ``rotary`` the
+    shaft's rotary inertia rho I/(30 L) [...] on the slope, with ``shear`` the Timoshenko
+    stiffness EI/((1 + Phi) L^3) [...] of Przemieniecki (Phi = 12 EI/(kappa G A L^2),
+    Cowper's kappa of a tube); each disk a point mass and diametral inertia at its node."""
+    from scipy.linalg import eigh
+
+    sh = config.shaft
+    rho, E, G = sh.density, sh.youngs_modulus, sh.shear_modulus
+    nu = E / (2 * G) - 1
+    elements = [(L / sub, od, id_) for L, od, id_ in sh.elements for _ in range(sub)]
+    n = len(elements) + 1
+    K, M = np.zeros((2 * n, 2 * n)), np.zeros((2 * n, 2 * n))
+    z = np.concatenate([[0.0], np.cumsum([e[0] for e in elements])])
+    for k, (L, od, id_) in enumerate(elements):
+        A, Ia = np.pi / 4 * (od**2 - id_**2), np.pi / 64 * (od**4 - id_**4)
+        r2 = (id_ / od) ** 2
+        kappa = 6 * (1 + nu) * (1 + r2) ** 2 / ((7 + 6 * nu) * (1 + r2) ** 2 + (20 + 12 * nu) * r2)
+        F = 12 * E * Ia / (kappa * G * A * L**2) if shear else 0.0
+        Ke = E * Ia / ((1 + F) * L**3) * np.array([
+            [12, 6 * L, -12, 6 * L], [6 * L, (4 + F) * L**2, -6 * L, (2 - F) * L**2],
+            [-12, -6 * L, 12, -6 * L], [6 * L, (2 - F) * L**2, -6 * L, (4 + F) * L**2]])
+        Me = rho * A * L / 420 * np.array([
+            [156, 22 * L, 54, -13 * L], [22 * L, 4 * L**2, 13 * L, -3 * L**2],
+            [54, 13 * L, 156, -22 * L], [-13 * L, -3 * L**2, -22 * L, 4 * L**2]])
+        if rotary:
+            Me = Me + rho * Ia / (30 * L) * np.array([
+                [36, 3 * L, -36, 3 * L], [3 * L, 4 * L**2, -3 * L, -L**2],
+                [-36, -3 * L, 36, -3 * L], [3 * L, -L**2, -3 * L, 4 * L**2]])
+        dofs = np.arange(2 * k, 2 * k + 4)
+        K[np.ix_(dofs, dofs)] += Ke
+        M[np.ix_(dofs, dofs)] += Me
+    for disk in config.disk:
+        j = int(np.argmin(np.abs(z - disk.position)))
+        assert abs(z[j] - disk.position) < 1e-9  # the file puts a node at each disk
+        M[2 * j, 2 * j] += disk.mass
+        M[2 * j + 1, 2 * j + 1] += disk.diametral_inertia
+    w2 = eigh(K, M, eigvals_only=True)
+    assert np.abs(w2[:2]).max() < 1e-6 * w2[2]  # the two rigid-body modes of a free beam
+    return np.sqrt(w2[2:]) / (2 * np.pi)
+
+
 def test_l75_flexible_first_bending_mode_above_running_speed(l75_flexible):
+    """The reduced model's first bending mode against the beam model above: 618.5 Hz as an
+    Euler-Bernoulli beam, 612.7 Hz with the shaft's rotary inertia (-0.9 %), 599.7 Hz with
+    Timoshenko's shear flexibility too (-2.1 %). The package's Timoshenko elements put the
+    rotary inertia on the section's rotation, this model on the slope: that changes the
+    0.9 % by a fraction of the order of the shear share, hence the 0.3 % allowed (the two
+    agree to 0.08 %), ten times tighter than the Euler-Bernoulli value's 3 %."""
     freq = modal_model(l75_flexible).freq_hz
     running = l75_flexible.rotor.speed_rpm / 60.0
     assert len(freq) == 4
     assert freq[0] > 1.5 * running
-    assert 500.0 < freq[0] < 900.0
+    timoshenko = _beam_free_free_hz(l75_flexible, shear=True, rotary=True)[0]
+    rayleigh = _beam_free_free_hz(l75_flexible, shear=False, rotary=True)[0]
+    euler = _beam_free_free_hz(l75_flexible, shear=False, rotary=False)[0]
+    assert freq[0] == pytest.approx(timoshenko, rel=3e-3)
+    # shear and rotary inertia only lower it
+    assert freq[0] < rayleigh < euler and euler - freq[0] > 0.02 * euler
 
 
 def test_ufu_loads_with_the_ross_bearing_nodes(ufu):
