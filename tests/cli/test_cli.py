@@ -10,7 +10,7 @@ import subprocess
 
 import numpy as np
 import pytest
-from conftest import one_dof_poles
+from conftest import one_dof_nonlinear, one_dof_poles
 from scipy.io import loadmat
 
 from ambrotor import Scenario, dump_config, simulate
@@ -161,6 +161,12 @@ def test_simulate_touchdown_json(cli, l75):
     assert data["touchdown_axis"] == "xA"
     want = simulate(l75, Scenario("impulse", "xc", 1.0), duration=0.02).indices
     assert data["touchdown_time"] == pytest.approx(want.touchdown_time, rel=1e-12)
+    # and that is the first 0.1 ms sample after the nonlinear 1-DOF bearing (mass m/2)
+    # crosses the gap
+    h = l75.bearing.clearance
+    crossing = one_dof_nonlinear(l75.bearing, l75.rotor.mass / 2, l75.control.gains,
+                                 t_end=2e-3, v0=1.0, stop_at=h * (1 - 1e-6)).t_events[0][0]
+    assert data["touchdown_time"] == pytest.approx(1e-4 * np.ceil(crossing / 1e-4), abs=1e-12)
 
 
 def test_simulate_variant_option(cli):
