@@ -16,6 +16,7 @@ from scipy.linalg import expm
 
 from ambrotor import (
     BUILTIN_SCENARIOS,
+    Indices,
     Scenario,
     ScenarioError,
     Solver,
@@ -340,6 +341,26 @@ def unbalance_run(l75):
     config = l75.replace(load={"operating": [0.0, 0.0]})
     assert config.rotor.eccentricity == 2e-6 and config.rotor.speed_rpm == 20000
     return simulate(config, "fig11_unbalance", duration=0.3)
+
+
+def test_indices_for_kind_keep_what_means_something(l75, unbalance_run):
+    step = simulate(l75, "fig9_step").indices
+    shown = step.for_kind("step")
+    assert list(shown) == ["stable", "touchdown_time", "touchdown_axis", "overshoot",
+                           "settling_time", "peak_displacement", "peak_current", "peak_power"]
+    assert shown["overshoot"] == step.overshoot and shown["peak_current"] == step.peak_current
+    # what is left out is rounding: the settled step's "orbit" against its 0.1 mm peak
+    assert step.orbit_amplitude < 1e-4 * step.peak_displacement
+    impulse = simulate(l75, "fig9_impulse").indices.for_kind("impulse")
+    assert "overshoot" not in impulse and "orbit_amplitude" not in impulse
+    assert impulse["settling_time"] > 0
+    whirl = unbalance_run.indices.for_kind("unbalance")
+    assert set(whirl) == {"stable", "touchdown_time", "touchdown_axis", "peak_current",
+                          "peak_power", "orbit_amplitude"}
+    assert whirl["orbit_amplitude"] > 0.5e-6  # the whirl of a 2 µm eccentricity
+    assert Indices.names_for("initial") == Indices.names_for("impulse")
+    with pytest.raises(ScenarioError, match="scenario 'ramp': unknown; choose one of step"):
+        Indices.names_for("ramp")
 
 
 def test_unbalance_orbit_is_forward_whirl(unbalance_run):

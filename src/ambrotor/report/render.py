@@ -18,6 +18,7 @@ import jinja2
 from ..cases.scenarios import BUILTIN_SCENARIOS
 from ..config.machine import dump_config
 from ..model.layout import COORDINATES
+from ..sim.results import Indices
 
 __all__ = ["render_html", "render_section", "figure_png", "environment", "SECTIONS"]
 
@@ -154,15 +155,17 @@ def _case_rows(runs: dict) -> list:
         axis = scen.axis if scen is not None else "xc"
         scale, _ = _DISP.get(axis, (1e6, "µm"))
         tilt = axis in ("theta", "phi")
+        keep = Indices.names_for(kind)
+        peak = ind["peak_displacement"] * scale if "peak_displacement" in keep else None
         rows.append({
             "name": name, "description": scen.description if scen is not None else name,
             "kind": kind, "axis": axis, "stable": ind["stable"],
             "touchdown": ind["touchdown_time"],
-            "overshoot": ind["overshoot"] if kind == "step" else None,
-            "settling": ind["settling_time"] if kind in ("step", "impulse", "initial") else None,
-            "peak_um": None if tilt or kind == "unbalance" else ind["peak_displacement"] * scale,
-            "peak_mrad": ind["peak_displacement"] * scale if tilt and kind != "unbalance" else None,
-            "orbit_um": (None if kind != "unbalance" or ind["orbit_amplitude"] is None
+            "overshoot": ind["overshoot"] if "overshoot" in keep else None,
+            "settling": ind["settling_time"] if "settling_time" in keep else None,
+            "peak_um": None if tilt else peak,
+            "peak_mrad": peak if tilt else None,
+            "orbit_um": (None if "orbit_amplitude" not in keep or ind["orbit_amplitude"] is None
                          else 1e6 * ind["orbit_amplitude"]),
             "current": ind["peak_current"], "power": ind["peak_power"]})
     return rows

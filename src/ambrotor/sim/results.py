@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cases.scenarios import KINDS
+from ..config.errors import ScenarioError
 from ..model.layout import AXES, INDEX_UNITS, STATE_NAMES_EXT, STATE_UNITS_EXT
 from ..solvers.metrics import INDEX_NAMES
 
@@ -18,6 +20,17 @@ __all__ = ["Indices", "SimulationResult", "atomic_write", "INDEX_UNITS",
            "TOUCHDOWN_AXIS_NAMES"]
 
 TOUCHDOWN_AXIS_NAMES = {-1: None, 0: "xA", 1: "xB", 2: "yA", 3: "yB", 4: "diverged"}
+
+_ALWAYS = ("stable", "touchdown_time", "touchdown_axis", "peak_current", "peak_power")
+_MEANINGFUL = {
+    # a step has an overshoot and a settling; a step, an impulse or an initial offset a
+    # peak of the disturbed coordinate; only the unbalance a steady orbit (the other runs
+    # settle, their "orbit" is the rounding of the settled state)
+    "step": _ALWAYS + ("overshoot", "settling_time", "peak_displacement"),
+    "impulse": _ALWAYS + ("settling_time", "peak_displacement"),
+    "initial": _ALWAYS + ("settling_time", "peak_displacement"),
+    "unbalance": _ALWAYS + ("orbit_amplitude",),
+}
 
 
 
@@ -79,6 +92,40 @@ class Indices:
     def to_dict(self) -> dict:
         """Plain dict, JSON-ready (NaN already turned into None)."""
         return asdict(self)
+
+    @classmethod
+    def names_for(cls, kind: str) -> tuple[str, ...]:
+        """The indices that mean something for a run of scenario kind ``kind``.
+
+        The overshoot only for a ``step``; the settling time and the peak displacement for
+        a ``step``, an ``impulse`` or an ``initial`` offset; the orbit amplitude only for
+        the steady whirl of an ``unbalance`` (a run that settles has an "orbit" of rounding
+        level); stability, touchdown, peak current and power for every kind.
+
+        Parameters
+        ----------
+        kind : str
+            One of ``step``, ``initial``, ``impulse``, ``unbalance``.
+
+        Returns
+        -------
+        tuple of str
+            Field names, in the order of the fields.
+
+        Raises
+        ------
+        ScenarioError
+            For an unknown kind.
+        """
+        if kind not in _MEANINGFUL:
+            raise ScenarioError(f"scenario {kind!r}: unknown; choose one of {', '.join(KINDS)}")
+        keep = _MEANINGFUL[kind]
+        return tuple(f for f in cls.__dataclass_fields__ if f in keep)
+
+    def for_kind(self, kind: str) -> dict:
+        """:meth:`to_dict` restricted to :meth:`names_for` ``(kind)``."""
+        d = self.to_dict()
+        return {k: d[k] for k in self.names_for(kind)}
 
 
 def atomic_write(path: str | Path, write, mode: str = "w", **open_kwargs) -> None:
