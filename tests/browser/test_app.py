@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import ast
 import base64
+import json
 import statistics
 import time
 
@@ -21,6 +22,7 @@ from pathlib import Path
 import pytest
 
 import ambrotor as amb
+from ambrotor.app import state
 
 from .conftest import cli_indices, run_cli
 
@@ -38,10 +40,52 @@ def shown_values(page) -> dict:
 
 
 def shown_indices(page) -> dict:
-    """The time response's indices shown (those of ``ambrotor simulate --json``)."""
+    """The time response's indices shown (those of ``ambrotor simulate --json`` that mean
+    something for the scenario's kind)."""
     values = shown_values(page)
     values.pop("max_pole_real")
     return values
+
+
+def cli_shown(config_path, kind, *args) -> dict:
+    """``ambrotor simulate --json``'s indices that the page shows for a scenario ``kind``
+    (``ambrotor.Indices.names_for``: e.g. no "orbit" of a step, which is rounding)."""
+    keep = amb.Indices.names_for(kind)
+    return {k: v for k, v in cli_indices(config_path, *args).items() if k in keep}
+
+
+def wait_kind(page, kind):
+    """Wait until the indices shown are those of a ``kind`` scenario."""
+    page.locator(f".amb-indices table[data-kind={kind}]").wait_for(timeout=TIMEOUT)
+
+
+def _number(text):
+    return None if text == "None" else float(text)
+
+
+def shown_review(page) -> list:
+    """The verdict table's rows: key, value, limit (each row's data-value and data-limit:
+    the Python repr) and passed."""
+    rows = page.locator(".amb-verdicts tr[data-key]")
+    return [{"key": r.get_attribute("data-key"),
+             "value": _number(r.get_attribute("data-value")),
+             "limit": _number(r.get_attribute("data-limit")),
+             "passed": r.get_attribute("data-passed") == "true"}
+            for r in (rows.nth(k) for k in range(rows.count()))]
+
+
+def assert_review_matches(shown, expected):
+    """The page's verdicts are ``expected`` (``results.json``'s ``review``, or
+    ``ambrotor.review(config).to_list()``): the same criteria, values and limits to 1e-9,
+    the same verdicts."""
+    assert [r["key"] for r in shown] == [e["key"] for e in expected]
+    for r, e in zip(shown, expected):
+        for field in ("value", "limit"):
+            if e[field] is None:
+                assert r[field] is None, (e["key"], field)
+            else:
+                assert r[field] == pytest.approx(e[field], rel=1e-9), (e["key"], field)
+        assert r["passed"] == e["passed"], e["key"]
 
 
 def index_changed(page, key, old):
@@ -75,14 +119,18 @@ def test_page_shows_the_configured_machine(page, machine, screenshots):
     assert float(page.locator(".amb-gap input").input_value()) == config.bearing.gap
     assert "20000" in page.locator(".amb-speed .bk-slider-title").inner_text()
     assert "0.10" in page.locator(".amb-bias .bk-slider-title").inner_text()
-    # the indices are those of `ambrotor simulate --json` (a 0.1 mm step in xc)
-    assert shown_indices(page) == cli_indices(machine)
-    # the slow analyses arrived: capacity, verdicts (all pass for the paper's machine)
+    # the indices are those of `ambrotor simulate --json` (a 0.1 mm step in xc) that mean
+    # something for a step: no "orbit amplitude" (rounding level for a step)
+    assert shown_indices(page) == cli_shown(machine, "step")
+    assert page.locator(".amb-indices tr[data-key=orbit_amplitude]").count() == 0
+    # the slow analyses arrived: capacity, and the design review of `ambrotor report`
     cap = page.locator(".amb-capacity tr[data-key=max_static_load]").get_attribute("data-value")
     assert float(cap) == pytest.approx(amb.max_static_load(config).max_static_load)
-    verdicts = page.locator(".amb-verdicts tr[data-passed]")
-    assert verdicts.count() >= 4
-    assert page.locator(".amb-verdicts tr[data-passed=false]").count() == 0
+    shown = shown_review(page)
+    assert_review_matches(shown, amb.review(config).to_list())
+    assert len(shown) == 9
+    assert {r["key"] for r in shown if not r["passed"]} == {"sudden_load", "peak_voltage"}
+    assert "FAIL: 2 of the 9 criteria" in page.locator(".amb-verdicts .amb-overall").inner_text()
 
 
 def assert_indices_match(shown, expected):
@@ -143,18 +191,17 @@ def test_sliders_update_the_indices_as_the_cli(page, machine, screenshots):
     latencies, seen = press_and_wait(page, ".amb-bias", "ArrowRight", "overshoot", 4)  # 0.12 A
     assert "0.12" in page.locator(".amb-bias .bk-slider-title").inner_text()
     config = amb.load_config(machine).replace(bearing={"bias_current": 0.12})
-    assert_indices_match(shown_indices(page), cli_indices(write_config(
-        machine.parent, "bias.toml", config)))
+    assert_indices_match(shown_indices(page), cli_shown(write_config(
+        machine.parent, "bias.toml", config), "step"))
     # the speed matters to the unbalance response: 20 000 -> 20 500 rpm
-    before = shown_indices(page)["overshoot"]  # (read first: the page may update at once)
     page.locator(".amb-kind select").select_option("unbalance")
-    index_changed(page, "overshoot", before)
+    wait_kind(page, "unbalance")
     more, seen_more = press_and_wait(page, ".amb-speed", "ArrowRight", "orbit_amplitude", 5)
     latencies, seen = latencies + more, seen + seen_more
     assert "20500" in page.locator(".amb-speed .bk-slider-title").inner_text()
     config = config.replace(rotor={"speed_rpm": 20500})
-    assert_indices_match(shown_indices(page), cli_indices(write_config(
-        machine.parent, "speed.toml", config), "--scenario", "unbalance"))
+    assert_indices_match(shown_indices(page), cli_shown(write_config(
+        machine.parent, "speed.toml", config), "unbalance", "--scenario", "unbalance"))
     wait_slow(page)
     page.screenshot(path=str(screenshots / "sliders.png"), full_page=True)
     # The latency is measured and printed here (run with -s), not asserted: speed belongs to
@@ -169,9 +216,9 @@ def test_sliders_update_the_indices_as_the_cli(page, machine, screenshots):
 
 
 def test_destabilising_gain_shows_the_instability(page, machine, screenshots):
-    before = shown_indices(page)["overshoot"]
     page.locator(".amb-kind select").select_option("impulse")
-    index_changed(page, "overshoot", before)
+    wait_kind(page, "impulse")
+    assert page.locator(".amb-sens-unstable").count() == 0
     old = shown_indices(page)["peak_current"]
     type_into(page, ".amb-amplitude", "0.02")
     index_changed(page, "peak_current", old)
@@ -186,11 +233,33 @@ def test_destabilising_gain_shows_the_instability(page, machine, screenshots):
     gains = list(config.control.gains)
     gains[1] = -2.59e5
     path = write_config(machine.parent, "k2.toml", config.replace(control={"gains": gains}))
-    assert_indices_match(shown, cli_indices(path, "--scenario", "impulse", "--amplitude", "0.02"))
+    assert_indices_match(shown, cli_shown(path, "impulse", "--scenario", "impulse",
+                                          "--amplitude", "0.02"))
     wait_slow(page)
-    assert page.locator(".amb-verdicts tr[data-passed=false]").count() >= 1
+    review = shown_review(page)
+    assert_review_matches(review, amb.review(amb.load_config(path)).to_list())
+    assert {r["key"]: r["passed"] for r in review}["stability"] is False
     assert "FAIL" in page.locator(".amb-verdicts table").inner_text()
+    # no |S| curves for the unstable loop: a message instead
+    note = page.locator(".amb-sens-unstable")
+    assert note.is_visible()
+    assert "Closed loop unstable at 20000 rpm" in note.inner_text()
+    assert page.locator(".amb-sens-plot").is_hidden()
     page.screenshot(path=str(screenshots / "unstable.png"), full_page=True)
+
+
+def test_a_change_that_flips_a_verdict_flips_it_in_the_page(page, machine, screenshots):
+    assert {r["key"]: r["passed"] for r in shown_review(page)}["peak_voltage"] is False
+    page.locator(".amb-amp input").click()  # the bench's 20 V amplifier limits the voltage
+    page.locator(".amb-verdicts tr[data-key=peak_voltage][data-passed=true]").wait_for(
+        timeout=TIMEOUT * 2)
+    wait_slow(page)
+    config = amb.load_config(machine)
+    config = state.build(config, state.values_from_config(config).with_(amplifier=True))
+    assert config.amplifier.voltage_limit == 20.0
+    assert_review_matches(shown_review(page), amb.review(config).to_list())
+    assert "FAIL: 1 of the 9 criteria" in page.locator(".amb-verdicts .amb-overall").inner_text()
+    page.screenshot(path=str(screenshots / "amplifier.png"), full_page=True)
 
 
 @pytest.mark.parametrize("bad, toml_value", [("-1e-3", "-1e-3"), ("nan", "nan")])
@@ -223,7 +292,7 @@ def test_save_writes_a_configuration_the_cli_accepts(page, machine, tmp_path):
     saved = amb.load_config(target)
     assert saved.bearing.bias_current == pytest.approx(0.105)
     assert run_cli("design", "--config", target).returncode == 0
-    assert shown_indices(page) == cli_indices(target)  # exactly: the very configuration
+    assert shown_indices(page) == cli_shown(target, "step")  # exactly: the very configuration
 
 
 def test_report_opens_with_its_images_and_links(page, browser, tmp_path, screenshots):
@@ -234,6 +303,9 @@ def test_report_opens_with_its_images_and_links(page, browser, tmp_path, screens
     assert page.locator(".amb-reported").count() == 1, page.locator(".amb-files").inner_text()
     html = out / "report.html"
     assert html.is_file()
+    # the page's verdicts are the report's, for the configuration the page shows
+    results = json.loads((out / "results.json").read_text(encoding="utf-8"))
+    assert_review_matches(shown_review(page), results["review"])
     report = browser.new_page(viewport={"width": 1280, "height": 900})
     report.goto(html.as_uri())
     report.wait_for_load_state("load")
@@ -265,7 +337,7 @@ def test_spec_mode_designs_the_gains_and_reset_restores(page, machine):
     del data["control"]["gains"]
     data["control"].update(overshoot=0.1, settling_time=0.09)  # the page's default spec
     path = write_config(machine.parent, "spec.toml", amb.parse_config(data))
-    assert_indices_match(shown_indices(page), cli_indices(path))
+    assert_indices_match(shown_indices(page), cli_shown(path, "step"))
     before = shown_indices(page)["overshoot"]  # read before the press: the page may update at once
     page.locator(".amb-bias .noUi-handle").press("ArrowRight")
     index_changed(page, "overshoot", before)

@@ -21,10 +21,9 @@ except ModuleNotFoundError:  # pragma: no cover - Python 3.10
 
 import ambrotor as amb
 
-__all__ = ["response", "campbell_data", "sensitivity_data", "capacity_data", "verdicts",
-           "INDEX_ROWS", "ISO_LIMITS", "CAMPBELL_POINTS"]
+__all__ = ["response", "pane_results", "panes", "campbell_data", "sensitivity_data",
+           "capacity_data", "review_rows", "INDEX_ROWS", "ISO_LIMITS"]
 
-CAMPBELL_POINTS = 7
 ISO_LIMITS = (3.0, 4.0, 5.0)
 """ISO 14839-3 peak sensitivity limits of zones A/B, B/C, C/D (absolute)."""
 
@@ -56,8 +55,10 @@ def response(config, scenario) -> dict:
     -------
     dict
         ``t_ms``; ``displacement_um`` and ``current_a`` (axis -> array); ``indices`` (the
-        dict ``ambrotor simulate --json`` prints, non-finite values as None); ``poles``
-        (complex array, 1/s); ``seconds`` (time spent).
+        dict ``ambrotor simulate --json`` prints, non-finite values as None); ``kind``
+        (the scenario's); ``shown`` (the names of the indices that mean something for that
+        kind, ``ambrotor.Indices.names_for``: those the page shows); ``poles`` (complex
+        array, 1/s); ``seconds`` (time spent).
     """
     t0 = time.perf_counter()
     result = amb.simulate(config, scenario)
@@ -68,16 +69,38 @@ def response(config, scenario) -> dict:
         "displacement_um": {ax: result.displacements[:, j] * 1e6 for j, ax in enumerate(AXES)},
         "current_a": {ax: result[name] for ax, name in zip(AXES, CURRENTS)},
         "indices": indices,
+        "kind": scenario.kind,
+        "shown": result.indices.names_for(scenario.kind),
         "poles": poles,
         "seconds": time.perf_counter() - t0,
     }
 
 
-def campbell_data(config) -> dict:
-    """Campbell diagram over 0 .. 1.2 x 24 000 rpm (``ambrotor.campbell(points=7)``):
+def pane_results(config) -> dict:
+    """The library results the slow panes show, computed as the report computes them:
+    ``campbell`` (``ambrotor.campbell``: 0 .. 1.2 x 24 000 rpm, 121 speeds plus the
+    maximum and the set one), ``sensitivity`` (``ambrotor.sensitivity`` at the set speed),
+    ``capacity`` (``ambrotor.max_static_load``)."""
+    return {"campbell": amb.campbell(config), "sensitivity": amb.sensitivity(config),
+            "capacity": amb.max_static_load(config)}
+
+
+def panes(config, results=None) -> dict:
+    """The slow panes' data: ``campbell``, ``sensitivity``, ``capacity`` (the dicts of
+    :func:`campbell_data`, :func:`sensitivity_data`, :func:`capacity_data`) from
+    ``results`` (default :func:`pane_results`)."""
+    results = pane_results(config) if results is None else results
+    return {"campbell": campbell_data(config, results["campbell"]),
+            "sensitivity": sensitivity_data(config, results["sensitivity"]),
+            "capacity": capacity_data(config, results["capacity"])}
+
+
+def campbell_data(config, result=None) -> dict:
+    """The Campbell diagram (``result``, default ``ambrotor.campbell(config)``) as data:
     ``speed_rpm``, ``frequency_hz`` (mode name -> array), ``whirl`` (mode -> label at the
-    top speed), ``instability_speed_rpm``, ``max_speed_rpm``."""
-    res = amb.campbell(config, points=CAMPBELL_POINTS)
+    top speed), ``instability_speed_rpm``, ``max_speed_rpm`` (the top of the grid),
+    ``stable``."""
+    res = amb.campbell(config) if result is None else result
     f = res.frequency_hz
     return {"speed_rpm": np.asarray(res.speed_rpm, dtype=float),
             "frequency_hz": {name: f[:, k] for k, name in enumerate(res.names)},
@@ -87,63 +110,40 @@ def campbell_data(config) -> dict:
             "stable": bool(np.all(res.stable))}
 
 
-def sensitivity_data(config) -> dict:
-    """Sensitivity functions (``ambrotor.sensitivity``): ``frequency_hz``, ``magnitude``
-    (axis -> |S|, absolute), ``peak``, ``zone`` (axis -> ISO zone), ``worst_zone``,
-    ``stable``."""
-    res = amb.sensitivity(config)
+def sensitivity_data(config, result=None) -> dict:
+    """The sensitivity functions (``result``, default ``ambrotor.sensitivity(config)``) as
+    data: ``frequency_hz``, ``magnitude`` (axis -> |S|, absolute), ``peak``, ``zone``
+    (axis -> ISO zone), ``worst_zone``, ``stable``, ``speed_rpm``."""
+    res = amb.sensitivity(config) if result is None else result
     d = res.to_dict()
     return {"frequency_hz": np.asarray(res.frequency_hz, dtype=float),
             "magnitude": {ax: np.abs(res.response[ax]) for ax in res.response},
             "peak": {ax: _finite(float(res.peak[ax])) for ax in res.peak},
-            "zone": dict(res.zone), "worst_zone": d["worst_zone"], "stable": bool(res.stable)}
+            "zone": dict(res.zone), "worst_zone": d["worst_zone"], "stable": bool(res.stable),
+            "speed_rpm": float(res.speed_rpm)}
 
 
-def capacity_data(config) -> dict:
-    """Largest static load held (``ambrotor.max_static_load``), with the operating load
-    (its magnitude) for comparison, N."""
-    d = amb.max_static_load(config).to_dict()
+def capacity_data(config, result=None) -> dict:
+    """Largest static load held (``result``, default ``ambrotor.max_static_load(config)``)
+    as its ``to_dict``, with the operating load (its magnitude) for comparison, N."""
+    d = (amb.max_static_load(config) if result is None else result).to_dict()
     fx, fy = config.load.operating
     d["operating_load"] = math.hypot(fx, fy)
     return d
 
 
-def verdicts(config, *, indices=None, campbell=None, sensitivity=None, capacity=None) -> list:
-    """The page's quick design verdicts (each a dict: criterion, value, limit, unit,
-    passed), from the analyses the page shows anyway: stability over the speed range, the
-    sensitivity zone against the configuration's ``[review]`` limit, the static capacity
-    against the operating load, the time response. The full design review
-    (``ambrotor.review``: run-up, sudden load, amplifier limits, stability-limit searches)
-    takes tens of seconds; the page's "write report" button produces it. The analyses
-    already done may be passed in to avoid computing them again."""
-    if campbell is None:
-        campbell = campbell_data(config)
-    if sensitivity is None:
-        sensitivity = sensitivity_data(config)
-    if capacity is None:
-        capacity = capacity_data(config)
-    if indices is None:
-        indices = {k: _finite(v) for k, v in amb.simulate(
-            config, amb.BUILTIN_SCENARIOS["fig9_step"]).indices.to_dict().items()}
-    zone = config.review.sensitivity_zone
-    limit = dict(zip("ABC", ISO_LIMITS)).get(zone, float("inf"))
-    top = campbell["max_speed_rpm"]
-    inst = campbell["instability_speed_rpm"]
-    peaks = [p for p in sensitivity["peak"].values()]
-    worst = None if any(p is None for p in peaks) else max(peaks)
-    return [
-        {"criterion": f"stable over 0 .. {top:.0f} rpm",
-         "value": "stable" if inst is None else f"unstable from {inst:.0f} rpm",
-         "limit": f"{top:.0f}", "unit": "rpm", "passed": inst is None},
-        {"criterion": f"sensitivity peak (ISO 14839-3 zone {zone} or better)",
-         "value": ("unstable" if worst is None
-                   else f"{worst:.3g} (zone {sensitivity['worst_zone']})"),
-         "limit": f"< {limit:g}", "unit": "",
-         "passed": worst is not None and worst < limit},
-        {"criterion": "static load capacity >= operating load",
-         "value": f"{capacity['max_static_load']:.4g}",
-         "limit": f"{capacity['operating_load']:.4g}", "unit": "N",
-         "passed": capacity["max_static_load"] >= capacity["operating_load"]},
-        {"criterion": "time response stable", "value": "yes" if indices["stable"] else "no",
-         "limit": "yes", "unit": "", "passed": bool(indices["stable"])},
-    ]
+def review_rows(config, *, campbell=None, sensitivity=None, capacity=None) -> list:
+    """The design review of ``ambrotor report`` (``ambrotor.review``) as its list of
+    criteria (each a dict: ``key``, ``criterion``, ``value``, ``limit``, ``unit``,
+    ``passed``, ``comparison``, ``basis``, ``detail``, ``evidence``: ``results.json``'s
+    ``review``).
+
+    The results of :func:`pane_results` may be passed in (``sensitivity``: the one at the
+    set speed; the review adds the one at standstill); ``ambrotor.review`` computes the
+    rest (the run-up, the sudden load, the paper's cases, the stability-limit searches)
+    as the report does, so the verdicts are the report's for the same configuration.
+    """
+    if sensitivity is not None:
+        sensitivity = [sensitivity, amb.sensitivity(config, speed_rpm=0.0)]
+    return amb.review(config, campbell=campbell, sensitivity=sensitivity,
+                      capacity=capacity).to_list()

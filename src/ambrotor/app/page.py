@@ -2,12 +2,14 @@
 
 On every change of a control the page rebuilds the configuration (:mod:`.state`); a bad
 value shows the CLI's one-line error and changes nothing else. Otherwise it runs the fast
-part at once, in the callback: the nonlinear time response, its indices and the closed-loop
-poles (:func:`.compute.response`, milliseconds), sent as one message; then, once the
-controls have rested for ``SLOW_DELAY_MS``, the slow analyses (Campbell diagram,
-sensitivity, load capacity; then the verdicts) in the analyses' process (:mod:`.worker`),
-waited on by one thread per session, with a spinner and "computing…" shown until the
-results are posted back to the page. A newer change makes the thread drop the stale
+part at once, in the callback: the nonlinear time response, the indices that mean something
+for its scenario and the closed-loop poles (:func:`.compute.response`, milliseconds), sent
+as one message; then, once the controls have rested for ``SLOW_DELAY_MS``, the slow
+analyses in the analyses' process (:mod:`.worker`), waited on by one thread per session, in
+two stages: the Campbell diagram, the sensitivity and the load capacity; then the design
+review of ``ambrotor report`` (``ambrotor.review``: its run-up, sudden load and
+stability-limit searches take the longest). A spinner and "computing…" show until the
+review is posted back to the page. A newer change makes the thread drop the stale
 analyses. The page states how long its last fast update took on the server.
 """
 
@@ -47,6 +49,13 @@ table.amb { border-collapse: collapse; font-size: 13px; }
 table.amb td, table.amb th { padding: 2px 8px; border-bottom: 1px solid #ddd; text-align: left; }
 .amb-pass { color: #1a7f37; font-weight: bold; } .amb-fail { color: #c62828; font-weight: bold; }
 .amb-error { color: #b00020; font-family: monospace; white-space: pre-wrap; }
+table.amb td.num { text-align: right; white-space: nowrap; }
+table.amb small { color: #555; }
+table.amb.amb-stale { opacity: 0.45; }
+.amb-overall { margin: 2px 0 4px 0; font-size: 14px; }
+.amb-sens-unstable { height: 250px; max-width: 520px; display: flex; align-items: center;
+  padding: 0 24px;
+  border: 1px solid #d62728; background: #fdecea; color: #8e1b10; font-size: 14px; }
 """
 
 
@@ -59,6 +68,18 @@ def _fmt(value, scale=None):
         return value
     v = value * scale if scale else value
     return f"{v:.5g}"
+
+
+def _num(x, digits=4):
+    """A review's value or limit to ``digits`` significant digits; "–" for None."""
+    if x is None:
+        return "–"
+    if math.isinf(x):
+        return "∞" if x > 0 else "−∞"
+    return f"{x:.{digits}g}"
+
+
+_COMPARISON = {"<": "<", "<=": "≤", ">=": "≥", ">": ">"}
 
 
 def _bins(n):
@@ -109,6 +130,7 @@ class DesignPage:
         self.muted = False
         self.doc = pn.state.curdoc  # the session's document (None outside a server)
         self.last_latency_ms = None
+        self.review_rows = None  # the last design review shown
         self.pool = ThreadPoolExecutor(max_workers=1)  # waits on the analyses' process
         self._build_widgets()
         self._build_figures()
@@ -303,6 +325,12 @@ class DesignPage:
         self.p_poles = pn.pane.Bokeh(self.fig_poles, sizing_mode="stretch_width")
         self.p_campbell = pn.pane.Bokeh(self.fig_campbell, sizing_mode="stretch_width")
         self.p_sens = pn.pane.Bokeh(self.fig_sens, sizing_mode="stretch_width")
+        # hidden, and a message shown instead, when the loop is unstable (a Column: the
+        # visibility of a Bokeh pane itself does not come back once set to False)
+        self.sens_plot = pn.Column(self.p_sens, sizing_mode="stretch_width",
+                                   css_classes=["amb-sens-plot"])
+        self.sens_note = pn.pane.HTML("", css_classes=["amb-sens-note"], stylesheets=[CSS],
+                                      sizing_mode="stretch_width")
 
         card = partial(pn.Card, sizing_mode="stretch_width", margin=(4, 4))
         controls = pn.Column(
@@ -321,9 +349,10 @@ class DesignPage:
             self.error,
             pn.Row(self.p_time, pn.Column(self.indices, self.timing), sizing_mode="stretch_width"),
             pn.Row(pn.pane.HTML("<b>slower analyses</b>"), self.spinner, self.busy),
-            pn.GridBox(self.p_poles, self.p_campbell, self.p_sens,
-                       pn.Column(self.capacity, self.verdict, sizing_mode="stretch_width"),
-                       ncols=2, sizing_mode="stretch_width"),
+            pn.GridBox(self.p_poles, self.p_campbell,
+                       pn.Column(self.sens_note, self.sens_plot, sizing_mode="stretch_width"),
+                       self.capacity, ncols=2, sizing_mode="stretch_width"),
+            self.verdict,
             sizing_mode="stretch_width")
         title = (f"<h2 style='margin:4px 8px'>ambrotor — live design page: "
                  f"{html.escape(self.base.name)}</h2>")
@@ -360,7 +389,7 @@ class DesignPage:
         with pn.io.hold():  # one message to the browser
             self._show_fast(fast)
             self.generation += 1
-            self._start_slow(config, fast["indices"], self.generation)
+            self._start_slow(config, self.generation)
         elapsed = time.perf_counter() - t0
         self.last_latency_ms = elapsed * 1e3
         self.timing.object = (f"<small>last update on the server: "
@@ -380,6 +409,8 @@ class DesignPage:
         p = fast["poles"]
         rows = []
         for key, label, unit, scale in compute.INDEX_ROWS:
+            if key not in fast["shown"]:  # (e.g. the "orbit" of a step: rounding)
+                continue
             value = ind.get(key)
             cls = ""
             if key == "stable":
@@ -391,7 +422,8 @@ class DesignPage:
         rows.append(f"<tr data-key='max_pole_real' data-value='{worst!r}'><td>largest pole "
                     f"real part</td><td class='{'amb-fail' if worst >= 0 else ''}'>"
                     f"{worst:.5g}</td><td>1/s</td></tr>")
-        self.indices.object = ("<table class='amb'><tr><th colspan=3>indices of the time "
+        self.indices.object = (f"<table class='amb' data-kind='{html.escape(fast['kind'])}'>"
+                               f"<tr><th colspan=3>indices of the {html.escape(fast['kind'])} "
                                "response</th></tr>" + "".join(rows) + "</table>")
         self.src_poles.data = {"re": p.real, "im": p.imag,
                                "color": ["#c62828" if z.real >= 0 else "#1f77b4" for z in p]}
@@ -404,20 +436,20 @@ class DesignPage:
         # (the panes' own loading overlays cost the browser a relayout of the page, some
         # hundred milliseconds on two cores, at each change: the spinner alone does not)
 
-    def _start_slow(self, config, indices, generation):
+    def _start_slow(self, config, generation):
         """Mark the slow panes "computing…"; start their analyses once the controls have
         rested for SLOW_DELAY_MS (a slider being dragged does not start them at every
         step, and they do not compete with the next fast update for the two cores)."""
         self._set_busy(True)
         if self.doc is not None and getattr(self.doc, "session_context", None) is not None:
-            self.doc.add_timeout_callback(partial(self._kick_slow, config, indices,
-                                                  generation), SLOW_DELAY_MS)
+            self.doc.add_timeout_callback(partial(self._kick_slow, config, generation),
+                                          SLOW_DELAY_MS)
         else:
-            self._kick_slow(config, indices, generation)
+            self._kick_slow(config, generation)
 
-    def _kick_slow(self, config, indices, generation):
+    def _kick_slow(self, config, generation):
         if generation == self.generation:
-            self.pool.submit(self._slow, config, indices, generation)
+            self.pool.submit(self._slow, config, generation)
 
     def _post(self, fn, *args):
         if self.doc is not None and getattr(self.doc, "session_context", None) is not None:
@@ -425,30 +457,37 @@ class DesignPage:
         else:  # no server (tests): apply at once
             fn(*args)
 
-    def _slow(self, config, indices, generation):
-        out = {}
+    def _slow(self, config, generation):
+        """In the session's waiting thread: the panes' analyses, then the design review,
+        each posted to the page when it arrives (a newer change drops them)."""
         try:
-            for key, name in (("campbell", "campbell_data"),
-                              ("sensitivity", "sensitivity_data"),
-                              ("capacity", "capacity_data")):
-                if generation != self.generation:
-                    return
-                # in the second process: the server's own process keeps its GIL for the
-                # fast updates (a thread computing here slows them several times)
-                out[key] = _WORKER.call(name, config)
-            if generation != self.generation:
-                return
-            out["verdicts"] = compute.verdicts(config, indices=indices, **out)
+            # in the second process: the server's own process keeps its GIL for the
+            # fast updates (a thread computing here slows them several times)
+            panes = _WORKER.call("panes", config)
         except Exception as err:  # shown on the page, the worker goes on
-            out["error"] = err
-        self._post(self._apply_slow, generation, out)
-
-    def _apply_slow(self, generation, out):
+            self._post(self._apply_error, generation, err)
+            return
         if generation != self.generation:
             return
-        if "error" in out:
-            self.show_error(out["error"])
-            self._set_busy(False)
+        self._post(self._apply_panes, generation, panes)
+        try:
+            # the worker judges the very results of the panes (kept there) and computes
+            # the rest of the review: run-up, sudden load, the paper's cases, the
+            # stability-limit searches
+            review = _WORKER.call("review", config)
+        except Exception as err:
+            self._post(self._apply_review, generation, None, err)
+            return
+        self._post(self._apply_review, generation, review, None)
+
+    def _apply_error(self, generation, err):
+        if generation != self.generation:
+            return
+        self.show_error(err)
+        self._set_busy(False)
+
+    def _apply_panes(self, generation, out):
+        if generation != self.generation:
             return
         cb, sens, cap = out["campbell"], out["sensitivity"], out["capacity"]
         names = list(cb["frequency_hz"])
@@ -465,31 +504,81 @@ class DesignPage:
         self.fig_campbell.title.text = ("Campbell diagram: stable up to "
                                         f"{top:.0f} rpm" if inst is None else
                                         f"Campbell diagram: UNSTABLE from {inst:.0f} rpm")
-        peak = 0.0
-        for ax in compute.AXES:
-            s = sens["magnitude"][ax]
-            self.src_sens[ax].data = {"f": sens["frequency_hz"], "s": s}
-            if sens["stable"]:
-                peak = max(peak, float(np.nanmax(s)))
-        self.sens_range.end = max(6.0, 1.1 * peak)
-        peaks = ", ".join(f"{ax} {_fmt(p)}" for ax, p in sens["peak"].items())
-        self.fig_sens.title.text = (f"sensitivity: zone {sens['worst_zone']} (peaks {peaks})"
-                                    if sens["stable"] else "sensitivity: closed loop UNSTABLE")
+        self._show_sensitivity(sens)
         self.capacity.object = (
             f"<table class='amb'><tr><th colspan=2>load capacity</th></tr>"
             f"<tr data-key='max_static_load' data-value='{cap['max_static_load']!r}'>"
             f"<td>largest static x load held</td><td>{cap['max_static_load']:.4g} N</td></tr>"
             f"<tr><td>operating load</td><td>{cap['operating_load']:.4g} N</td></tr>"
             f"<tr><td>beyond it</td><td>{html.escape(str(cap['reason']))}</td></tr></table>")
-        rows = "".join(
-            f"<tr data-passed='{str(bool(v['passed'])).lower()}'>"
-            f"<td>{html.escape(str(v['criterion']))}</td>"
-            f"<td>{html.escape(_fmt(v['value']))}</td><td>{html.escape(_fmt(v['limit']))}"
-            f" {html.escape(str(v.get('unit') or ''))}</td>"
-            f"<td class='{'amb-pass' if v['passed'] else 'amb-fail'}'>"
-            f"{'pass' if v['passed'] else 'FAIL'}</td></tr>" for v in out["verdicts"])
-        self.verdict.object = ("<table class='amb'><tr><th>verdict</th><th>value</th>"
-                               "<th>limit</th><th></th></tr>" + rows + "</table>")
+        if self.review_rows is not None:  # the last review, until the new one arrives
+            self.verdict.object = self._review_html(self.review_rows, stale=True)
+
+    def _show_sensitivity(self, sens):
+        """The |S| curves and their zones; for an unstable loop a message instead (the
+        sensitivity of an unstable loop is no measure of its margin)."""
+        if not sens["stable"]:
+            for ax in compute.AXES:
+                self.src_sens[ax].data = {"f": [], "s": []}
+            self.sens_plot.visible = False
+            self.sens_note.object = (
+                "<div class='amb-sens-unstable'><div><b>Closed loop unstable at "
+                f"{sens['speed_rpm']:.0f} rpm: no sensitivity function.</b><br>"
+                "|S| = |1/(1 + L)| measures the stability margin of a stable loop only; "
+                "an unstable loop is ISO 14839-3 zone D. Make the loop stable (see the "
+                "closed-loop poles) to see |S| and its zones.</div></div>")
+            return
+        peak = 0.0
+        for ax in compute.AXES:
+            s = sens["magnitude"][ax]
+            self.src_sens[ax].data = {"f": sens["frequency_hz"], "s": s}
+            peak = max(peak, float(np.nanmax(s)))
+        self.sens_range.end = max(6.0, 1.1 * peak)
+        peaks = ", ".join(f"{ax} {_fmt(p)}" for ax, p in sens["peak"].items())
+        self.fig_sens.title.text = f"sensitivity: zone {sens['worst_zone']} (peaks {peaks})"
+        self.sens_note.object = ""
+        self.sens_plot.visible = True
+
+    @staticmethod
+    def _review_html(rows, stale=False):
+        """The design review's table (``ambrotor.review``'s criteria, as in the report)."""
+        failed = [r for r in rows if not r["passed"]]
+        if stale:
+            head = "<i class='amb-review-pending'>design review: computing…</i>"
+        elif failed:
+            head = (f"<b class='amb-fail'>FAIL:</b> {len(failed)} of the {len(rows)} criteria "
+                    "of the design review fail: "
+                    + "; ".join(html.escape(r["criterion"]) for r in failed) + ".")
+        else:
+            head = (f"<b class='amb-pass'>PASS:</b> the machine meets all {len(rows)} "
+                    "criteria of the design review.")
+        body = "".join(
+            f"<tr data-key='{html.escape(r['key'])}' data-value='{r['value']!r}' "
+            f"data-limit='{r['limit']!r}' data-passed='{str(bool(r['passed'])).lower()}'>"
+            f"<td>{html.escape(r['criterion'])}<br><small>{html.escape(r['detail'])}</small>"
+            f"</td><td class='num'>{_num(r['value'])}</td>"
+            f"<td class='num'>{html.escape(_COMPARISON.get(r['comparison'], r['comparison']))} "
+            f"{_num(r['limit'])}</td><td>{html.escape(r['unit'] or '–')}</td>"
+            f"<td class='{'amb-pass' if r['passed'] else 'amb-fail'}'>"
+            f"{'PASS' if r['passed'] else 'FAIL'}</td>"
+            f"<td><small>{html.escape(r['basis'])}</small></td></tr>" for r in rows)
+        return (f"<div class='amb-overall'>{head}</div>"
+                f"<table class='amb{' amb-stale' if stale else ''}'><tr><th>criterion</th>"
+                "<th>value found</th><th>limit</th><th>unit</th><th>verdict</th>"
+                "<th>basis of the limit</th></tr>" + body + "</table>"
+                "<small>The design review of <code>ambrotor report</code> "
+                "(<code>ambrotor.review</code>) on this configuration, with the limits of its "
+                "<code>[review]</code> section.</small>")
+
+    def _apply_review(self, generation, rows, err):
+        if generation != self.generation:
+            return
+        if err is not None:
+            self.verdict.object = (f"<div class='amb-error'>design review: "
+                                   f"{html.escape(state.error_line(err))}</div>")
+        else:
+            self.review_rows = rows
+            self.verdict.object = self._review_html(rows)
         self._set_busy(False)
 
     # -- buttons -------------------------------------------------------------------------

@@ -2,8 +2,11 @@
 
 The server's own process keeps its GIL for the fast updates: a thread computing the
 sensitivity beside them made each update several times slower. Requests and answers are
-pickles over the pipes: ``(function name of .compute, configuration TOML)`` in, ``(ok,
-result or error)`` out.
+pickles over the pipes: ``(analysis, configuration TOML)`` in, ``(ok, result or error)``
+out. The analyses are ``panes`` (:func:`.compute.panes`) and ``review``
+(:func:`.compute.review_rows`); the library results of the last ``panes`` stay in the
+process, so that the ``review`` of the same configuration judges those very results
+instead of computing them again.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from pathlib import Path
 
 __all__ = ["Worker", "main"]
 
-FUNCTIONS = ("campbell_data", "sensitivity_data", "capacity_data")
+FUNCTIONS = ("panes", "review")
 
 
 class Worker:
@@ -39,7 +42,8 @@ class Worker:
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env)
 
     def call(self, name: str, config):
-        """``compute.<name>(config)`` in the worker process."""
+        """The analysis ``name`` (one of :data:`FUNCTIONS`) of ``config`` in the worker
+        process; raises what it raised there."""
         import ambrotor as amb
 
         with self.lock:
@@ -69,6 +73,7 @@ def main() -> int:
 
     stdin, stdout = sys.stdin.buffer, sys.stdout.buffer
     sys.stdout = sys.stderr  # nothing but the answers on the pipe
+    last = (None, {})  # (configuration TOML, pane_results) of the last "panes"
     while True:
         try:
             name, text = pickle.load(stdin)
@@ -78,7 +83,14 @@ def main() -> int:
             if name not in FUNCTIONS:
                 raise ValueError(f"unknown analysis {name!r}")
             config = amb.parse_config(compute.toml_loads(text))
-            answer = (True, getattr(compute, name)(config))
+            if name == "panes":
+                last = (None, {})
+                results = compute.pane_results(config)
+                last = (text, results)
+                value = compute.panes(config, results)
+            else:
+                value = compute.review_rows(config, **(last[1] if last[0] == text else {}))
+            answer = (True, value)
         except Exception as err:  # sent back, shown on the page
             answer = (False, amb.AmbrotorError(str(err)) if not isinstance(
                 err, amb.AmbrotorError) else err)
