@@ -3,7 +3,8 @@
 A local web app that opens on a configuration and answers, on every change of a control,
 the questions an edit of the TOML file and a rerun answer otherwise: the nonlinear time
 response and its indices and the closed-loop poles at once (milliseconds), then the
-Campbell diagram, the sensitivity with its ISO zones, the load capacity and the verdicts.
+Campbell diagram, the sensitivity with its ISO zones, the load capacity and the design
+review of ``ambrotor report`` (``ambrotor.review``).
 
 Framework: **Panel** (HoloViz) on the Bokeh server. It gives widgets, a server with one
 session per browser tab, and Bokeh (and matplotlib) panes in pure Python, with no
@@ -16,7 +17,8 @@ Modules (each importing only the top-level ``ambrotor`` API):
 - :mod:`.state`: the configuration built from the widget values, validated by
   ``ambrotor.parse_config`` (a bad value gives the CLI's one-line error);
 - :mod:`.compute`: the analyses of one configuration, pure functions returning data;
-- :mod:`.page`: the Panel layout and its callbacks.
+- :mod:`.page`: the Panel layout and its callbacks;
+- :mod:`.worker`: the process that computes the slow analyses.
 
 This subpackage is imported only by the ``app`` command (``import ambrotor`` stays light);
 it needs the ``app`` extra: ``pip install ambrotor[app]``.

@@ -2,9 +2,11 @@
 
 Pure functions of a configuration (and a scenario): nothing here knows about widgets. The
 page calls :func:`response` (the nonlinear run, its indices and the closed-loop poles: a
-few milliseconds) on every change and the slow ones afterwards: :func:`campbell_data`,
-:func:`sensitivity_data`, :func:`capacity_data` (tens of milliseconds to a second), then
-:func:`verdicts`.
+few milliseconds) on every change and the slow ones afterwards, in two stages:
+:func:`pane_results` and :func:`panes` (the Campbell diagram, the sensitivity and the load
+capacity: about a third of a second), then :func:`review_rows` (the design review of
+``ambrotor report``, ``ambrotor.review``, on those results and the run-up, the sudden
+load, the paper's cases and the stability-limit searches: about as long again).
 """
 
 from __future__ import annotations

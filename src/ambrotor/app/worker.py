@@ -21,6 +21,9 @@ from pathlib import Path
 __all__ = ["Worker", "main"]
 
 FUNCTIONS = ("panes", "review")
+NICE = 10
+"""Niceness added to the worker process (POSIX): its analyses, a second or so, yield the
+cores to the fast updates of a change made meanwhile."""
 
 
 class Worker:
@@ -73,6 +76,8 @@ def main() -> int:
 
     stdin, stdout = sys.stdin.buffer, sys.stdout.buffer
     sys.stdout = sys.stderr  # nothing but the answers on the pipe
+    if hasattr(os, "nice"):  # the server's fast updates (and the browser) go first
+        os.nice(NICE)
     last = (None, {})  # (configuration TOML, pane_results) of the last "panes"
     while True:
         try:
