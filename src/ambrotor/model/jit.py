@@ -51,6 +51,7 @@ from numba.core.caching import (
     UserWideCacheLocator,
 )
 from numba.core.dispatcher import Dispatcher
+from numba.extending import overload
 
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 """The ``ambrotor`` package folder."""
@@ -286,3 +287,36 @@ def layout_entries(inner, namespace: dict, base: str, ext: str, **options):
         entry.__doc__ = f":func:`{name}` for one state layout (see layout_entries)."
     namespace[base], namespace[ext] = entries
     return entries
+
+
+def when(flag, default, func, *args):
+    """``func(*args)`` if ``flag`` else ``default``, in compiled code; with ``flag`` a
+    literal constant (a state layout such as ``ext``), the branch not taken is not even
+    compiled.
+
+    numba types and compiles both sides of an ``if`` on an argument, literal or not (see
+    :func:`layout_entries`): code under ``if ext:`` is compiled into the 16-row kernels
+    too, and a rigid rotor's first run would compile the flexible rotor's. This function's
+    compiled form is chosen at typing time from the literal: False gives ``default``
+    (``func`` is never typed), True the call. A flag known only at run time gives the
+    plain ``if``. Not for Python callers.
+    """
+    raise TypeError("when() is for compiled code (numba)")
+
+
+@overload(when, prefer_literal=True,
+          jit_options={**{k: v for k, v in JIT.items() if k != "cache"}, "forceinline": True})
+def _when(flag, default, func, *args):
+    if isinstance(flag, numba.types.BooleanLiteral):
+        if flag.literal_value:
+            def call(flag, default, func, *args):
+                return func(*args)
+            return call
+
+        def skip(flag, default, func, *args):
+            return default
+        return skip
+
+    def branch(flag, default, func, *args):
+        return func(*args) if flag else default
+    return branch

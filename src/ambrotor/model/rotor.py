@@ -51,7 +51,7 @@ import math
 import numpy as np
 
 from .bending import bending_at, bending_rates, bending_scratch, n_bending
-from .jit import JIT, JIT_INLINE, layout_entries, njit
+from .jit import JIT, JIT_INLINE, layout_entries, njit, when
 from .kinematics import lever_displacements
 from .layout import (
     N_SIGNALS,
@@ -202,11 +202,9 @@ def _sensor_displacements(phase, y, p, meas, k, n):
 
 
 # --- the extension rows (coil-2 currents, derivative filters) -----------------------------
-# Inlined into the lanes under ``if ext:``. numba types and compiles that branch into the
-# 16-row kernels too (it prunes no branch on an argument, literal or not); inlined rather
-# than called all the same, because a call per run keeps the loop over the runs from
-# vectorising, and the empty-cache compilation costs the same either way
-# (docs/performance.md).
+# Inlined into the lanes through model.jit.when(ext, ...), so that the 16-row kernels do
+# not compile them (numba would compile the code under ``if ext:`` into those too); inlined
+# rather than called, because a call per run keeps the loop over the runs from vectorising.
 # Per run they blend, without branches (see _axis).
 
 @njit(**JIT_INLINE)
@@ -223,6 +221,27 @@ def _extension_signals(y, p, k, n, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s
             s11 + f * ((s7 - y[S_Z4 * n + k]) * rate - s11),
             s12 - e * (s12 + y[S_J1 * n + k]), s13 - e * (s13 + y[S_J2 * n + k]),
             s14 - e * (s14 + y[S_J3 * n + k]), s15 - e * (s15 + y[S_J4 * n + k]))
+
+
+@njit(**JIT_INLINE)
+def _extension_control(y, p, k, n, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15):
+    """Controller signals s4..s15 of run ``k`` with the extension rows: what the sensors
+    read of a flexible rotor's bending (the integrals hold it already), then
+    :func:`_extension_signals`."""
+    if y.shape[0] // n > S_EX:
+        bxa, bxb, bya, byb = bending_at(y, p, k, n, P_FLEX_SA, P_FLEX_SB, 0)
+        s4 += bxa
+        s5 += bxb
+        s6 += bya
+        s7 += byb
+        bxa, bxb, bya, byb = bending_at(y, p, k, n, P_FLEX_SA, P_FLEX_SB, S_VEX - S_EX)
+        s8 += bxa
+        s9 += bxb
+        s10 += bya
+        s11 += byb
+    s8, s9, s10, s11, s12, s13, s14, s15 = _extension_signals(
+        y, p, k, n, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15)
+    return s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15
 
 
 @njit(**JIT_INLINE)
@@ -298,22 +317,9 @@ def _control_lane(phase, y, p, meas, u, k, n, ext, per_axis):
     s13 = y[S_I2 * n + k]
     s14 = y[S_I3 * n + k]
     s15 = y[S_I4 * n + k]
-    if ext:
-        if y.shape[0] // n > S_EX:  # the sensors read the bending too (the integrals
-            #                           hold it already)
-            bxa, bxb, bya, byb = bending_at(y, p, k, n, P_FLEX_SA, P_FLEX_SB, 0)
-            s4 += bxa
-            s5 += bxb
-            s6 += bya
-            s7 += byb
-            bxa, bxb, bya, byb = bending_at(y, p, k, n, P_FLEX_SA, P_FLEX_SB,
-                                            S_VEX - S_EX)
-            s8 += bxa
-            s9 += bxb
-            s10 += bya
-            s11 += byb
-        s8, s9, s10, s11, s12, s13, s14, s15 = _extension_signals(
-            y, p, k, n, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15)
+    s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15 = when(
+        ext, (s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15), _extension_control,
+        y, p, k, n, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15)
     if per_axis:
         r = P_KMAT * n + k  # K[j, j + 4m] at P_KMAT + 17j + 4m
         u[k] = p[r] * s0 + p[r + 4 * n] * s4 + p[r + 8 * n] * s8 + p[r + 12 * n] * s12
@@ -372,25 +378,22 @@ def _rhs_lane(phase, y, u, p, meas, dy, k, n, ext, bending):
     u1 = u[n + k]
     u2 = u[2 * n + k]
     u3 = u[3 * n + k]
-    if ext:
-        exact, j1, j2, j3, j4 = _coil2_states(y, p, k, n)
-    else:
-        exact, j1, j2, j3, j4 = 0.0, 0.0, 0.0, 0.0, 0.0
+    exact, j1, j2, j3, j4 = when(ext, (0.0, 0.0, 0.0, 0.0, 0.0), _coil2_states, y, p, k, n)
     xA, xB, yA, yB = lever_displacements(xc, yc, th, ph, a, b)
     vxA, vxB, vyA, vyB = lever_displacements(vxc, vyc, vth, vph, a, b)
-    if ext:
-        if bending:  # the bearings' air gaps include the bending
-            bxa, bxb, bya, byb = bending_at(y, p, k, n, P_FLEX_A, P_FLEX_B, 0)
-            xA += bxa
-            xB += bxb
-            yA += bya
-            yB += byb
-            bxa, bxb, bya, byb = bending_at(y, p, k, n, P_FLEX_A, P_FLEX_B,
-                                            S_VEX - S_EX)
-            vxA += bxa
-            vxB += bxb
-            vyA += bya
-            vyB += byb
+    # the bearings' air gaps include the bending
+    bxa, bxb, bya, byb = when(bending, (0.0, 0.0, 0.0, 0.0), bending_at, y, p, k, n, P_FLEX_A,
+                              P_FLEX_B, 0)
+    xA += bxa
+    xB += bxb
+    yA += bya
+    yB += byb
+    bxa, bxb, bya, byb = when(bending, (0.0, 0.0, 0.0, 0.0), bending_at, y, p, k, n, P_FLEX_A,
+                              P_FLEX_B, S_VEX - S_EX)
+    vxA += bxa
+    vxB += bxb
+    vyA += bya
+    vyB += byb
     fA, diA, dj1 = _axis(K0, inv_K0, h, I0, R, floor, i_max, xA, vxA,
                          y[S_I1 * n + k], j1, min(max(u0, -u_max), u_max), exact)
     fB, diB, dj2 = _axis(K0, inv_K0, h, I0, R, floor, i_max, xB, vxB,
@@ -430,10 +433,9 @@ def _rhs_lane(phase, y, u, p, meas, dy, k, n, ext, bending):
     dy[S_I2 * n + k] = diB
     dy[S_I3 * n + k] = di3
     dy[S_I4 * n + k] = di4
-    if ext:
-        _extension_rates(phase, y, p, meas, dy, k, n, dj1, dj2, dj3, dj4)
-        if bending:  # (the bending's own rows follow in bending_rates, see there)
-            bending_scratch(dy, k, n, fA, fB, gA, gB, hold_x, hold_y)
+    when(ext, None, _extension_rates, phase, y, p, meas, dy, k, n, dj1, dj2, dj3, dj4)
+    # (the bending's own rows follow in bending_rates, see there)
+    when(bending, None, bending_scratch, dy, k, n, fA, fB, gA, gB, hold_x, hold_y)
 
 
 @njit(**JIT_INLINE)
@@ -489,13 +491,26 @@ def plant_rhs_flat(phase, y, u, p, meas, dy, n, ext):
     trigonometric functions at every stage). ``meas`` (4*n): the sensors' measurement
     errors (m), read by the derivative filters; ``ext``: as :func:`control_voltages_flat`.
     """
-    if ext and y.shape[0] // n > S_EX:  # a flexible rotor
-        for k in range(n):
-            _rhs_lane(phase, y, u, p, meas, dy, k, n, ext, True)
-        bending_rates(phase, y, p, dy, n)
+    if when(ext, False, _has_bending_rows, y, n):  # a flexible rotor
+        when(ext, None, _plant_rhs_bending, phase, y, u, p, meas, dy, n)
     else:
         for k in range(n):
             _rhs_lane(phase, y, u, p, meas, dy, k, n, ext, False)
+
+
+@njit(**JIT_INLINE)
+def _has_bending_rows(y, n):
+    """Whether the rows of a block of ``n`` runs hold a flexible rotor's bending modes."""
+    return y.shape[0] // n > S_EX
+
+
+@njit(**JIT_INLINE)
+def _plant_rhs_bending(phase, y, u, p, meas, dy, n):
+    """:func:`plant_rhs_flat` of a flexible rotor's block: the lanes, then the bending rows
+    (:func:`~ambrotor.model.bending.bending_rates`)."""
+    for k in range(n):
+        _rhs_lane(phase, y, u, p, meas, dy, k, n, True, True)
+    bending_rates(phase, y, p, dy, n)
 
 
 @njit(**JIT_INLINE)

@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..model.bending import N_PROPAGATOR, PROPAGATOR_SIZE, kept_modes, modal_propagators
-from ..model.jit import JIT, JIT_INLINE, JIT_KERNEL, layout_entries, njit
+from ..model.jit import JIT, JIT_INLINE, JIT_KERNEL, layout_entries, njit, when
 from ..model.layout import (
     NB_MAX,
     S_EX,
@@ -70,8 +70,10 @@ def _rk4_step(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp
     the rows include them (the exponential integrator of those rows, module docstring)."""
     size = kst.shape[0]  # ns * n: the work arrays hold the block's rows (16, 24 or 48)
     ns = size // n
-    bending = ext and ns > S_EX  # the rows hold bending modes (exponential integrator)
-    nb = kept_modes(p, n) if bending else 0
+    # the rows hold bending modes (exponential integrator); the bending passes go through
+    # model.jit.when, so that the kernels without the extension rows do not compile them
+    bending = when(ext, False, _has_bending, ns)
+    nb = when(ext, 0, kept_modes, p, n)
     rows = S_EX * n if bending else size  # the rows of classical RK4
     ph1 = ph[:4 * n]
     ph2 = ph[4 * n:8 * n]
@@ -90,19 +92,16 @@ def _rk4_step(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp
                 k = kst[j]
                 ytmp[j] = y[j] + c * k
                 incr[j] = incr[j] + w * k if stage > 1 else w * k
-            if bending:
-                _modal_stage(stage, y, kst, ytmp, incr, lin, n, nb)
+            when(ext, None, _modal_stage_if, bending, stage, y, kst, ytmp, incr, lin, n, nb)
         # phases of the stage: rows of ph (start, half and end of the step)
         row = 4 * n * (0 if stage == 0 else (1 if stage < 3 else 2))
         for j in range(4 * n):
             phs[j] = ph[row + j]
         stage_inline(phs, y if stage == 0 else ytmp, p, meas, u, sampled, per_axis, kst, n,
                       ext)
-        if bending:
-            _modal_rest(kst, y if stage == 0 else ytmp, lin, n, nb)
+        when(ext, None, _modal_rest_if, bending, kst, y if stage == 0 else ytmp, lin, n, nb)
     w = RK4_WEIGHT[3] * h
-    if bending:
-        _modal_update(y, kst, incr, lin, frozen, n, nb)
+    when(ext, None, _modal_update_if, bending, y, kst, incr, lin, frozen, n, nb)
     # Runs frozen (finished or touched down) keep their state; while none is, the update
     # needs no per-run choice.
     all_active = True
@@ -229,6 +228,30 @@ def _modal_update(y, kst, incr, lin, frozen, n, nb):
                 y[v + k] = ev + incr[v + k] + pv if active else yv
 
 
+@njit(**JIT_INLINE)
+def _has_bending(ns):
+    """Whether a run's ``ns`` rows hold a flexible rotor's bending modes."""
+    return ns > S_EX
+
+
+@njit(**JIT_INLINE)
+def _modal_stage_if(bending, stage, y, kst, ytmp, incr, lin, n, nb):
+    if bending:
+        _modal_stage(stage, y, kst, ytmp, incr, lin, n, nb)
+
+
+@njit(**JIT_INLINE)
+def _modal_rest_if(bending, kst, ys, lin, n, nb):
+    if bending:
+        _modal_rest(kst, ys, lin, n, nb)
+
+
+@njit(**JIT_INLINE)
+def _modal_update_if(bending, y, kst, incr, lin, frozen, n, nb):
+    if bending:
+        _modal_update(y, kst, incr, lin, frozen, n, nb)
+
+
 _rk4_step_inline = njit(**{**JIT_KERNEL, "inline": "always"})(_rk4_step.py_func)
 """:func:`_rk4_step` inlined (into the single-run kernel)."""
 
@@ -243,6 +266,13 @@ RK4_NODE = (0.0, 0.5, 0.5, 1.0)
 
 
 RK4_WEIGHT = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
+
+
+@njit(**JIT_INLINE)
+def _propagators_if_bending(p, h, lin, ns, n):
+    """The bending modes' propagators over a step ``h`` where the ``ns`` rows hold them."""
+    if ns > S_EX:
+        modal_propagators(p, h, lin, n)
 
 
 @njit(**JIT_INLINE)
@@ -267,9 +297,7 @@ def _rk4_core(step_fn, sample_control, y, p, spec, acc, n, n_samples, dt, subste
     # work (see rk4_work): separate arrays, so that the compiler can tell them apart and
     # vectorise the loops over the runs (views of one array defeat its alias analysis)
     kst, incr, ytmp, u, u_next, meas, ph, phs, rot, frozen, lin = work
-    if ext:
-        if kst.shape[0] // n > S_EX:
-            modal_propagators(p, h, lin, n)
+    when(ext, None, _propagators_if_bending, p, h, lin, kst.shape[0] // n, n)
     ph1 = ph[:4 * n]  # phases at the start of the step (ph holds start, middle, end)
     for j in range(4 * n):
         u[j] = 0.0
