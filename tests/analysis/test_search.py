@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
-from ambrotor import Scenario, ScenarioError, simulate, stability_limit
+from ambrotor import Scenario, ScenarioError, load_config, pack_run, simulate, stability_limit
+from ambrotor.analysis.search import BRACKET_INSET
+from ambrotor.cases.packing import tilt_lever
 
 DURATION = 0.1  # s: short runs, the same for the search and the checks
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+FLEXIBLE = {"l75_flexible": EXAMPLES / "l75_flexible" / "l75_flexible.toml",
+            "ufu_rig": EXAMPLES / "ufu_rig" / "ufu_rig.toml"}
 
 
 @pytest.fixture(scope="module")
@@ -116,3 +123,43 @@ def test_bad_range(l75, lower, upper):
 def test_unknown_scenario_name(l75):
     with pytest.raises(ScenarioError):
         stability_limit(l75, "fig13")
+
+
+# --- flexible rotors: the bearings sit where the shaft puts them ------------------------------
+
+@pytest.mark.parametrize("name", sorted(FLEXIBLE))
+def test_the_tilt_lever_is_the_farther_bearings(name):
+    cfg = load_config(FLEXIBLE[name])
+    a, b, _, _ = cfg.levers
+    lever = tilt_lever(cfg)
+    assert lever == max(abs(a), abs(b))
+    # not half the span: the farther bearing is further from the centre of mass
+    assert lever > 0.5 * cfg.rotor.bearing_span * (1 + 1e-5)
+    # a tilt just inside the clearance at that bearing is accepted, one that reaches it
+    # (the half span's lever, the search's former bracket) is refused
+    c = cfg.bearing.clearance
+    pack_run(cfg, Scenario("step", "theta", c / lever * (1 - BRACKET_INSET)))
+    with pytest.raises(ScenarioError, match="smaller than the clearance"):
+        pack_run(cfg, Scenario("step", "theta",
+                               c / (0.5 * cfg.rotor.bearing_span) * (1 - BRACKET_INSET)))
+
+
+@pytest.fixture(scope="module")
+def flexible_tilt_limit():
+    cfg = load_config(FLEXIBLE["l75_flexible"])
+    return cfg, stability_limit(cfg, "fig10_step", rel_tol=0.05, points=4, duration=DURATION)
+
+
+def test_tilt_search_on_a_flexible_rotor_brackets_inside_the_clearance(flexible_tilt_limit):
+    cfg, lim = flexible_tilt_limit
+    lever = tilt_lever(cfg)
+    assert (lim.kind, lim.axis, lim.unit) == ("step", "theta", "rad")
+    assert lim.upper == pytest.approx(cfg.bearing.clearance / lever * (1 - BRACKET_INSET),
+                                      rel=1e-12)
+    assert lim.upper * lever < cfg.bearing.clearance
+    # a limit inside the range, and it holds run by run
+    assert lim.amplitude is not None and lim.first_unstable is not None
+    assert 0 < lim.amplitude < lim.first_unstable <= lim.upper
+    assert lim.first_unstable - lim.amplitude <= 0.05 * lim.amplitude * (1 + 1e-12)
+    assert _stable(cfg, "step", "theta", lim.amplitude)
+    assert not _stable(cfg, "step", "theta", lim.first_unstable)

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..cases.packing import tilt_lever
 from ..config.errors import ScenarioError
 from ..sim.batch import simulate_batch
 from ..sim.pack import pack_run
@@ -71,11 +72,20 @@ def batch_indices(config, scenarios, *, gains=None, solver: Solver | None = None
     return simulate_arrays(p, y0, spec, solver)
 
 
+BRACKET_INSET = 1e-6
+"""The default upper end of a displacement search lies this fraction inside the clearance
+(the packing refuses a step or initial displacement that reaches it)."""
+
+
 def _default_upper(config, kind: str, axis: str) -> float:
-    lever = 0.5 * config.rotor.bearing_span if axis in ("theta", "phi") else 1.0
+    """The amplitude that brings the farther bearing to the clearance: a translation moves
+    every bearing by the amplitude, a tilt the farther one by :func:`tilt_lever` times it
+    (the levers of the configuration: a flexible rotor's bearings, placed along the shaft,
+    need not be at +-span/2 from its centre of mass)."""
+    lever = tilt_lever(config) if axis in ("theta", "phi") else 1.0
     reach = config.bearing.clearance / lever
     if kind in ("step", "initial"):
-        return reach * (1.0 - 1e-6)
+        return reach * (1.0 - BRACKET_INSET)
     # An impulse: a speed that crosses the clearance well within a millisecond.
     return reach / 1e-3
 
@@ -91,8 +101,11 @@ def stability_limit(config, scenario, *, upper=None, lower=None, rel_tol=0.01, p
     scenario : Scenario or str
         Its kind and axis are used; its amplitude is searched.
     upper : float, optional
-        Upper end of the search (default: the clearance for displacements, or the speed
-        that crosses it in 1 ms for impulses).
+        Upper end of the search (default: for a step or initial displacement, the
+        amplitude that brings the farther bearing to the clearance, less
+        :data:`BRACKET_INSET` of it: the clearance for a translation, the clearance over
+        the longer lever arm for a tilt; for an impulse, the speed that crosses that
+        amplitude in 1 ms).
     lower : float, optional
         Lower end (default ``upper * 1e-4``).
     rel_tol : float

@@ -85,7 +85,7 @@ from ..solvers import metrics
 from .scenarios import BUILTIN_SCENARIOS, DEFAULT_AMPLITUDE, KINDS
 
 __all__ = ["CONFIG_KEYS", "DISTURBANCE_KEYS", "PackedCases", "check_case_keys", "pack_table",
-           "config_value"]
+           "config_value", "tilt_lever"]
 
 # key -> (lower bound, strictly greater?) ; None: any finite value
 CONFIG_KEYS = {
@@ -217,6 +217,16 @@ def check_case_keys(cases: dict) -> None:
                 f"disturbance keys are {', '.join(DISTURBANCE_KEYS)}")
 
 
+def tilt_lever(config) -> float:
+    """Distance from the centre of mass to the farther bearing, m: a tilt of theta moves
+    that bearing by ``tilt_lever(config) * theta``. The larger of the two lever arms of
+    :attr:`MachineConfig.levers` (a flexible rotor's bearings, placed along the shaft, need
+    not be symmetric about its centre of mass); :func:`pack_table` checks a step or initial
+    tilt against the clearance with it."""
+    a, b, _, _ = config.levers
+    return max(abs(a), abs(b))
+
+
 def pack_table(config, cases: dict, gains, matrix) -> PackedCases:
     """Pack a case table on a base configuration into batch arrays, for a given controller.
 
@@ -317,7 +327,7 @@ def pack_table(config, cases: dict, gains, matrix) -> PackedCases:
     scale = col["rotor.bearing_span"] / span0
     a0, b0, sa0, sb0 = config.levers  # signed (a flexible rotor's may be negative)
     is_angle = (axis == "theta") | (axis == "phi")  # (np.isin's overhead, for 2 values)
-    lever = np.where(is_angle, max(abs(a0), abs(b0)) * scale, 1.0)
+    lever = np.where(is_angle, tilt_lever(config) * scale, 1.0)
     moved = (kind == "step") | (kind == "initial")
     reach = np.abs(amplitude) * lever
     bad = moved & (reach >= clearance)

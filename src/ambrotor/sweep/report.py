@@ -8,6 +8,7 @@ import time
 
 import numpy as np
 
+from ..cases.packing import tilt_lever
 from .analysis import analyse, jsonable, stability_map_data
 from .plan import make_plan
 from .runner import compute_table
@@ -23,11 +24,11 @@ def report_specs(config) -> dict:
     """The sweeps of the report: stability maps of a step in xc and in theta over amplitude
     and speed, and a ±5 % tolerance study of the 0.1 mm servo step."""
     clearance = config.bearing.clearance
-    half_span = 0.5 * config.rotor.bearing_span
+    lever = tilt_lever(config)  # the farther bearing's (not span/2 for a flexible rotor)
     speed_max = max(30000.0, 1.5 * config.rotor.speed_rpm)
     common = {"duration": 0.3, "chunk": 10000, "worst": 5}
     specs = {}
-    for axis, top in (("xc", clearance), ("theta", clearance / half_span)):
+    for axis, top in (("xc", clearance), ("theta", clearance / lever)):
         specs[f"map_{axis}"] = {
             "sweep": {"name": f"step_speed_{axis}", **common},
             "grid": {"amplitude": {"start": 0.02 * top, "stop": 0.98 * top, "num": 97},
