@@ -240,6 +240,30 @@ def test_lqr_gain_matrix_couples_the_axes(designs):
     assert np.abs(off).max() > 1e-6 * np.abs(K).max()
 
 
+@pytest.mark.parametrize("name", ["lqr", "modal"])
+def test_designs_on_a_flexible_rotor_use_its_rigid_body_motion_and_levers(l75, designs, name):
+    """The L75-like flexible example (its rigid-body values the preset's to 0.5 %, its
+    levers signed the other way: bearing A is the shaft's left one): the LQR is designed on
+    the 16 rigid-body states and the modal design on the levers, so the gains over the
+    controller's signals are the rigid preset's to 0.5 %, and the closed loop with the
+    bending modes is stable."""
+    from pathlib import Path
+
+    from ambrotor import load_config
+
+    flex = load_config(Path(__file__).resolve().parents[2] / "examples" / "l75_flexible"
+                       / "l75_flexible.toml")
+    flex_design = alternative_designs(flex)[name]
+    K = design_controller(flex_design).matrix
+    K_rigid = design_controller(designs[name]).matrix
+    assert K.shape == K_rigid.shape == (4, 16)
+    assert np.abs(K - K_rigid).max() < 5e-3 * np.abs(K_rigid).max()
+    poles = rotor_closed_loop_poles(flex_design)
+    for where in ("rest", "running"):
+        assert len(poles[where]) == 16 + 4 * flex.shaft.modes
+        assert poles[where].real.max() < 0, where
+
+
 # --- rotor geometry and unbalance ---------------------------------------------------------
 
 def test_couple_unbalance_of_a_symmetric_rotor_rocks_it_without_moving_its_centre(l75):

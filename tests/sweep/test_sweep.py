@@ -604,3 +604,39 @@ def test_scale_100k_stability_map(tmp_path):
                        stability_limit(load_preset("l75"), Scenario("step", "xc"),
                                        duration=0.3, rel_tol=1e-3,
                                        solver=Solver(sampled=True)))
+
+
+# --- flexible rotors ---------------------------------------------------------------------------
+
+MACHINES = Path(__file__).resolve().parents[2] / "examples"
+
+
+def test_a_flexible_rotor_sweeps_as_its_single_runs():
+    """The worker rebuilds the machine from the plan's task: a flexible rotor's computed
+    mass and inertias must not be given back to the configuration."""
+    from ambrotor import load_config, simulate
+
+    cfg = load_config(MACHINES / "l75_flexible" / "l75_flexible.toml")
+    spec = parse_sweep({"sweep": {"duration": 0.05},
+                        "grid": {"amplitude": {"start": 2e-5, "stop": 1e-4, "num": 2}},
+                        "fixed": {"scenario": "step", "axis": "xc"}})
+    table = compute_table(make_plan(spec, cfg))
+    assert len(table["case"]) == 2
+    for k, amp in enumerate(table["amplitude"]):
+        r = simulate(cfg, Scenario("step", "xc", float(amp)), duration=0.05)
+        assert bool(table["stable"][k]) == r.indices.stable
+        assert table["peak_displacement"][k] == pytest.approx(r.indices.peak_displacement,
+                                                              rel=1e-9)
+
+
+def test_the_reports_tilt_map_stays_inside_the_clearance_of_a_flexible_rotor():
+    """The stability map of a tilt step ends 2 % inside the clearance at the farther
+    bearing (the UFU rig's is 11 % further from the centre of mass than half the span)."""
+    from ambrotor import load_config
+    from ambrotor.cases.packing import tilt_lever
+    from ambrotor.sweep.report import report_specs
+
+    cfg = load_config(MACHINES / "ufu_rig" / "ufu_rig.toml")
+    stop = report_specs(cfg)["map_theta"]["grid"]["amplitude"]["stop"]
+    assert stop * tilt_lever(cfg) == pytest.approx(0.98 * cfg.bearing.clearance, rel=1e-12)
+    assert stop * 0.5 * cfg.rotor.bearing_span < 0.9 * cfg.bearing.clearance

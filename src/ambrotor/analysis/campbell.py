@@ -528,16 +528,21 @@ def plot_campbell(result: CampbellResult):
     z = result.damping_ratio
     whirl = result.whirl
     colors = {"cylindrical": "tab:blue", "conical": "tab:orange"}
+    # a flexible rotor's bending modes: one colour per mode (its name in the legend)
+    bending_colors = iter(["tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink",
+                           "tab:olive", "tab:cyan", "tab:gray"] * 4)
     seen = set()
     for k, name in enumerate(result.names):
-        c = colors[result.shapes[k]]
+        bending = result.shapes[k] == "bending"
+        c = next(bending_colors) if bending else colors[result.shapes[k]]
+        group = name if bending else result.shapes[k]
         for style, kind in (("-", "forward"), ("--", "backward")):
             data = np.where(whirl[:, k] == kind, f[:, k], np.nan)
             if np.all(np.isnan(data)):
                 continue
-            key = (result.shapes[k], kind)
+            key = (group, kind)
             ax_f.plot(s, data, style, color=c, lw=1.6,
-                      label=None if key in seen else f"{result.shapes[k]}, {kind}")
+                      label=None if key in seen else f"{group}, {kind}")
             seen.add(key)
         style = {"forward": "-", "backward": "--"}.get(whirl[len(s) // 2, k], ":")
         ax_z.plot(s, z[:, k], style, color=c, lw=1.2)

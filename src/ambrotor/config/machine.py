@@ -53,6 +53,7 @@ __all__ = [
     "parse_config",
     "preset_names",
     "dump_config",
+    "editable_dump",
 ]
 
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -456,7 +457,7 @@ class MachineConfig(Section):
         **sections : dict
             ``section={key: value}`` pairs, e.g. ``replace(rotor={"speed_rpm": 0})``.
         """
-        data = _editable_dump(self)
+        data = editable_dump(self)
         for section, values in sections.items():
             if section == "name":
                 data["name"] = values
@@ -472,9 +473,10 @@ class MachineConfig(Section):
         return parse_config(data, source=self.name)
 
 
-def _editable_dump(config: MachineConfig, **kwargs) -> dict:
-    """The configuration as a dict that validates again: without the rigid-body keys a
-    shaft computes."""
+def editable_dump(config: MachineConfig, **kwargs) -> dict:
+    """The configuration as a dict that validates again (:func:`parse_config`): its
+    ``model_dump(**kwargs)`` without the rigid-body keys a shaft computes (a flexible
+    rotor's mass, inertias and bearing levers), which a configuration must not give."""
     data = config.model_dump(**kwargs)
     if config.shaft is not None:
         for key in RIGID_BODY_KEYS:
@@ -569,7 +571,7 @@ def load_preset(name: str = "l75") -> MachineConfig:
 
 def dump_config(config: MachineConfig) -> str:
     """Return the configuration as TOML text (every key, defaults included)."""
-    data = _editable_dump(config, exclude_none=True)
+    data = editable_dump(config, exclude_none=True)
     if not data.get("disk"):
         data.pop("disk", None)
     return tomli_w.dumps(data)

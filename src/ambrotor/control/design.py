@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from ..cases.packing import pack_table
+from ..cases.packing import pack_table, tilt_lever
 from ..cases.scenarios import Scenario, scenario_case
 from ..model.gains import PID_FILTER_HZ, axis_gain_matrix, derivative_filter_rate
 from ..model.layout import (
@@ -217,7 +217,7 @@ def design_controller_uncached(config) -> ControllerDesign:
     A, B = augmented_bearing_plant(constants, mass, config.bearing.resistance)
     open_loop = np.sort_complex(np.linalg.eigvals(A[1:, 1:]))
     if c.method == "modal":
-        a, b, _, _ = config.rotor.distances
+        a, b = (abs(v) for v in config.levers[:2])  # (a flexible rotor's are signed)
         masses = {"translation": config.rotor.mass / 2.0,
                   "conical": config.rotor.radial_inertia / (a * (a + b))}
         gains = {}
@@ -273,8 +273,9 @@ def filtered_closed_loop_poles(A: np.ndarray, B: np.ndarray, gains, rate: float)
 
 
 def _signal_map(config) -> np.ndarray:
-    """States -> controller signals for the configuration's sensor positions."""
-    _, _, sa, sb = config.rotor.distances
+    """States -> controller signals for the configuration's sensor positions (its signed
+    levers: a flexible rotor's come from the axial positions along the shaft)."""
+    _, _, sa, sb = config.levers
     return signal_matrix(sa, sb)
 
 
@@ -293,8 +294,10 @@ def _lqr_matrix(config, constants) -> np.ndarray:
     p[P_COIL_EXACT] = 0.0
     p[P_DERIV_RATE] = 0.0
     A, B, _ = rotor_jacobians(p)
-    a, b, _, _ = config.rotor.distances
-    lever = max(a, b)
+    # a flexible rotor: designed on its rigid-body motion (the first 16 rows; the bending
+    # modal coordinates follow them), as the gains of the other methods are
+    A, B = A[:16, :16], B[:16]
+    lever = tilt_lever(config)
     w_max, x_max, v_max, i_max = c.lqr_state_max
     q = np.zeros(16)
     for coord in range(4):

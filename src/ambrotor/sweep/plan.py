@@ -22,6 +22,7 @@ import numpy as np
 from .. import __version__
 from ..cases.packing import config_value
 from ..config.errors import AmbrotorError
+from ..config.machine import editable_dump
 from ..control import design_controller
 from ..sim.pack import pack_cases
 from ..sim.simulate import Solver
@@ -152,7 +153,9 @@ class SweepPlan:
 
     def task(self) -> dict:
         """The JSON-ready description a worker rebuilds this plan from (:func:`run_chunk`)."""
-        return {"spec": self.spec.data, "config": self.config.model_dump(mode="json"),
+        # (the editable dump: a flexible rotor's computed mass and inertias must not be
+        # given back to parse_config)
+        return {"spec": self.spec.data, "config": editable_dump(self.config, mode="json"),
                 "gains": [float(g) for g in self.gains], "fingerprint": self.fingerprint}
 
     def cases(self, lo: int, hi: int) -> dict:
