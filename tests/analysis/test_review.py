@@ -97,14 +97,17 @@ def test_each_value_is_the_number_of_its_analysis(l75, l75_results, inputs):
     assert rv["load_capacity"]["limit"] == pytest.approx(math.hypot(*l75.load.operating))
     assert rv["load_capacity"]["passed"] == (
         inputs["capacity"].max_static_load >= math.hypot(*l75.load.operating))
-    # the sudden load: touchdown or not, largest bearing displacement in µm
+    # the sudden load: touchdown (no value: the table says "touchdown") or the largest
+    # bearing displacement in µm
     sud = inputs["sudden"]
     assert rv["sudden_load"]["passed"] == (sud.indices.touchdown_time is None
                                            and sud.indices.stable)
-    peak = np.max(np.abs(sud.displacements))
     if sud.indices.touchdown_time is not None:
-        peak = min(peak, l75.bearing.clearance)
-    assert rv["sudden_load"]["value"] == pytest.approx(1e6 * peak, rel=1e-9)
+        assert rv["sudden_load"]["value"] is None
+        assert rv["sudden_load"]["value_text"] == "touchdown"
+    else:
+        assert rv["sudden_load"]["value"] == pytest.approx(
+            1e6 * np.max(np.abs(sud.displacements)), rel=1e-9)
     assert rv["sudden_load"]["limit"] == pytest.approx(1e6 * l75.bearing.clearance)
     # amplifier: coil voltage R I0 + |u| and current I0 + |i| of the paper's cases
     b = l75.bearing
@@ -183,6 +186,28 @@ def test_the_limits_default_and_come_from_the_amplifier(l75, inputs):
     looser = l75.replace(review={"displacement_zone": "C"})
     assert review(looser, **inputs)["unbalance_response"].limit == pytest.approx(
         0.5e6 * l75.bearing.clearance)
+
+
+def test_a_sudden_load_that_touches_down_says_so_instead_of_a_clamped_number(l75, inputs):
+    sud = inputs["sudden"]
+    assert sud.indices.touchdown_time is not None  # the paper's 10 N from rest lands
+    c = review(l75, **inputs)["sudden_load"]
+    assert not c.passed
+    assert c.value is None and c.value_text == "touchdown"
+    assert c.limit == pytest.approx(1e6 * l75.bearing.clearance)
+    assert (f"touchdown at {1e3 * sud.indices.touchdown_time:.3g} ms on "
+            f"{sud.indices.touchdown_axis}") in c.detail
+    assert c.to_dict()["value"] is None and c.to_dict()["value_text"] == "touchdown"
+    # half the load is held: the value is the largest bearing displacement, in µm
+    light = l75.replace(load={"operating": [5.0, 0.0]})
+    held = simulate(light, BUILTIN_SCENARIOS["fig11_unbalance"].with_(start="rest"))
+    assert held.indices.touchdown_time is None and held.indices.stable
+    c = review(light, **{**inputs, "sudden": held})["sudden_load"]
+    peak = float(np.max(np.abs(held.displacements)))
+    assert c.passed and c.value_text == ""
+    assert c.value == pytest.approx(1e6 * peak, rel=1e-12)
+    assert 0 < c.value < c.limit
+    assert f"{100 * peak / l75.bearing.clearance:.0f} % of the clearance" in c.detail
 
 
 @pytest.mark.parametrize("values, start", [

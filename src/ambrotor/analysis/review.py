@@ -50,6 +50,9 @@ class Criterion:
         A sentence on the finding.
     evidence : str
         Anchor of the report section with the evidence.
+    value_text : str
+        What the table shows for a criterion without a value (``value`` None), e.g.
+        ``touchdown``; empty otherwise.
     """
 
     key: str
@@ -62,12 +65,13 @@ class Criterion:
     basis: str
     detail: str = ""
     evidence: str = ""
+    value_text: str = ""
 
     def to_dict(self) -> dict:
         return {"criterion": self.criterion, "value": self.value, "limit": self.limit,
                 "unit": self.unit, "passed": bool(self.passed), "key": self.key,
                 "comparison": self.comparison, "basis": self.basis, "detail": self.detail,
-                "evidence": self.evidence}
+                "evidence": self.evidence, "value_text": self.value_text}
 
 
 @dataclass(frozen=True)
@@ -240,21 +244,28 @@ def review(config, *, campbell=None, sensitivity=None, runup=None, capacity=None
 
     # --- sudden application of the load ------------------------------------------------------
     ind = sudden.indices
-    # the run ends at touchdown, its last step past the clearance: there the displacement
-    # reached the clearance
     disp = float(np.max(np.abs(sudden.displacements))) if len(sudden.t) else math.nan
-    if ind.touchdown_time is not None:
-        disp = min(disp, c_min)
-    ok = ind.touchdown_time is None and ind.stable
+    landed = ind.touchdown_time is not None
+    ok = not landed and ind.stable
+    if landed:
+        # the run stops at touchdown, on the backup bearing (its last sample may lie past
+        # the clearance): its largest displacement is no margin to report
+        value, value_text = None, "touchdown"
+        detail = (f"touchdown at {1e3 * ind.touchdown_time:.3g} ms on {ind.touchdown_axis}: "
+                  f"the rotor reaches the clearance of {1e6 * c_min:.4g} µm and lands on "
+                  "the backup bearing")
+    elif not ind.stable:
+        value, value_text = _finite(1e6 * disp), ("" if math.isfinite(disp) else "unstable")
+        detail = "unstable without touchdown"
+    else:
+        value, value_text = 1e6 * disp, ""
+        detail = (f"no touchdown: largest bearing displacement {1e6 * disp:.3g} µm, "
+                  f"{100 * disp / c_min:.0f} % of the clearance")
     out.append(Criterion(
         "sudden_load", f"operating load of {required:.4g} N applied suddenly at rest "
-        "(largest bearing displacement, up to the clearance)", _finite(1e6 * disp), 1e6 * c_min,
-        "µm", bool(ok),
+        "(largest bearing displacement)", value, 1e6 * c_min, "µm", bool(ok),
         "<", "no touchdown: the displacement stays inside the clearance C_min",
-        "no touchdown" if ok else (
-            f"touchdown at {ind.touchdown_time:.4g} s ({ind.touchdown_axis})"
-            if ind.touchdown_time is not None else "unstable without touchdown"),
-        "capacity"))
+        detail, "capacity", value_text))
 
     # --- amplifier ---------------------------------------------------------------------------
     (v_lim, v_src), (i_lim, i_src) = _amplifier_limits(config)
