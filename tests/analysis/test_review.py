@@ -210,7 +210,35 @@ def test_a_sudden_load_that_touches_down_says_so_instead_of_a_clamped_number(l75
     assert f"{100 * peak / l75.bearing.clearance:.0f} % of the clearance" in c.detail
 
 
+@pytest.mark.parametrize("change, max_speed, source", [
+    ({}, 24000.0, "review.max_speed_rpm"),                        # the preset's key
+    ({"review": {"max_speed_rpm": 30000.0}}, 30000.0, "review.max_speed_rpm"),
+    ({"review": {"max_speed_rpm": None}}, 20000.0, "rotor.speed_rpm"),   # the default
+    # a key below the configured speed: the review still covers the configured speed
+    ({"review": {"max_speed_rpm": 10000.0}}, 20000.0, "rotor.speed_rpm"),
+    ({"review": {"max_speed_rpm": None}, "rotor": {"speed_rpm": 5000.0}}, 5000.0,
+     "rotor.speed_rpm"),
+    ({"review": {"max_speed_rpm": None}, "rotor": {"speed_rpm": 0.0}}, 24000.0, "standstill"),
+])
+def test_the_speed_range_of_the_review_follows_its_key(l75, inputs, change, max_speed, source):
+    cfg = l75.replace(**change)
+    assert cfg.max_speed_rpm == max_speed
+    top = 1.2 * max_speed
+    cb = campbell(cfg, points=3)  # the default range: the configuration's
+    assert cb.max_speed_rpm == max_speed
+    assert cb.speed_rpm[0] == 0.0 and cb.speed_rpm[-1] == pytest.approx(top, rel=1e-12)
+    c = review(cfg, **{**inputs, "campbell": cb})["stability"]
+    assert c.criterion.startswith(f"stability from 0 to {top:.0f} rpm")
+    assert f"1.2 x the maximum speed of {max_speed:.0f} rpm" in c.basis
+    assert source in c.basis
+    assert c.value == pytest.approx(float(np.max(cb.max_real_part)), rel=1e-12)
+    # the unbalance run-up covers the same range
+    ru = runup(cfg, points=2, duration=0.05)
+    assert ru.speed_rpm[-1] == pytest.approx(top, rel=1e-12)
+
+
 @pytest.mark.parametrize("values, start", [
+    ({"max_speed_rpm": 0.0}, "review.max_speed_rpm = 0.0"),
     ({"sensitivity_zone": "E"}, "review.sensitivity_zone = 'E'"),
     ({"displacement_zone": 2}, "review.displacement_zone = 2"),
     ({"step_amplitude": -1e-4}, "review.step_amplitude = -0.0001"),

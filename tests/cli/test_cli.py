@@ -264,6 +264,34 @@ def test_bad_simulation_values(cli, argv, part):
     _assert_one_error_line(status, err, part)
 
 
+# --- campbell ---------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("review, speed, argv, max_speed", [
+    (None, 20000.0, [], 24000.0),       # the preset's review.max_speed_rpm
+    ({"max_speed_rpm": None}, 5000.0, [], 5000.0),         # default: the configured speed
+    ({"max_speed_rpm": 30000.0}, 20000.0, [], 30000.0),
+    (None, 20000.0, ["--max-speed", "12000"], 12000.0),    # the option wins
+])
+def test_campbell_range_follows_the_configuration(cli, tmp_path, l75, review, speed, argv,
+                                                  max_speed):
+    cfg = l75.replace(rotor={"speed_rpm": speed}, **({} if review is None else
+                                                     {"review": review}))
+    path = _write_config(tmp_path, cfg)
+    status, out, err = cli(["campbell", "--config", str(path), "--points", "3", "--json",
+                            *argv])
+    assert status == 0, err
+    data = json.loads(out)
+    assert data["max_speed_rpm"] == max_speed
+    assert data["speed_rpm"][0] == 0.0
+    assert data["speed_rpm"][-1] == pytest.approx(1.2 * max_speed, rel=1e-12)
+
+
+@pytest.mark.parametrize("value", ["0", "-5", "nan"])
+def test_campbell_bad_max_speed(cli, value):
+    status, _, err = cli(["campbell", "--max-speed", value])
+    _assert_one_error_line(status, err, "--max-speed")
+
+
 @pytest.mark.parametrize("argv, part", [
     (["design", "--colour", "red"], "unrecognized arguments"),
     (["simulate", "--scenario", "ramp"], "invalid choice"),

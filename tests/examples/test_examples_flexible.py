@@ -56,6 +56,7 @@ def test_l75_flexible_keeps_the_preset_machine(l75_flexible, l75):
     assert l75_flexible.bearing == l75.bearing
     assert l75_flexible.control == l75.control
     assert l75_flexible.load == l75.load
+    assert l75_flexible.review == l75.review  # the same speed range reviewed (24 000 rpm)
     assert l75_flexible.rotor.speed_rpm == l75.rotor.speed_rpm
     assert (l75_flexible.shaft.modes, l75_flexible.shaft.damping_ratio) == (4, 0.002)
 

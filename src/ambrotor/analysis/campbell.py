@@ -43,6 +43,7 @@ import numpy as np
 
 from ..cases.scenarios import Scenario
 from ..config.errors import ConfigError
+from ..config.review import STANDSTILL_MAX_SPEED_RPM
 from ..model.layout import (
     N_STATES,
     P_A,
@@ -76,8 +77,11 @@ __all__ = [
     "SPEED_MARGIN",
 ]
 
-DEFAULT_MAX_SPEED_RPM = 24000.0
-"""Default maximum operating speed, rpm; the diagram runs to :data:`SPEED_MARGIN` times it."""
+DEFAULT_MAX_SPEED_RPM = STANDSTILL_MAX_SPEED_RPM
+"""Maximum operating speed of a rotor configured at standstill without
+``review.max_speed_rpm``, rpm (24 000). Otherwise the diagram's maximum speed is the
+configuration's (:attr:`ambrotor.config.MachineConfig.max_speed_rpm`); it runs to
+:data:`SPEED_MARGIN` times it."""
 SPEED_MARGIN = 1.2
 """The diagram covers 0 .. SPEED_MARGIN x the maximum operating speed."""
 DEFAULT_POINTS = 121
@@ -465,16 +469,18 @@ def _params(config) -> np.ndarray:
     return p
 
 
-def campbell(config, *, max_speed_rpm: float = DEFAULT_MAX_SPEED_RPM,
+def campbell(config, *, max_speed_rpm: float | None = None,
              points: int = DEFAULT_POINTS, margin: float = SPEED_MARGIN) -> CampbellResult:
     """Campbell diagram of a configuration's closed-loop rotor.
 
     Parameters
     ----------
     config : MachineConfig
-    max_speed_rpm : float
-        Maximum operating speed, rpm (default 24 000); the grid runs from 0 to
-        ``margin`` times it.
+    max_speed_rpm : float, optional
+        Maximum operating speed, rpm (default: the configuration's,
+        :attr:`~ambrotor.config.MachineConfig.max_speed_rpm`: ``review.max_speed_rpm``
+        or the configured ``rotor.speed_rpm``); the grid runs from 0 to ``margin`` times
+        it.
     points : int
         Number of evenly spaced speeds of the grid (at least 2); the maximum and the
         configured speed are added to it.
@@ -490,6 +496,8 @@ def campbell(config, *, max_speed_rpm: float = DEFAULT_MAX_SPEED_RPM,
     ConfigError
         If the maximum speed is not a positive number or ``points`` is below 2.
     """
+    if max_speed_rpm is None:
+        max_speed_rpm = config.max_speed_rpm
     if not (isinstance(max_speed_rpm, (int, float)) and math.isfinite(max_speed_rpm)
             and max_speed_rpm > 0):
         raise ConfigError(f"max speed = {max_speed_rpm!r}: must be a positive number of rpm")
@@ -587,8 +595,10 @@ def summary_rows(result: CampbellResult, speeds_rpm) -> list[dict]:
     return rows
 
 
-def report_data(config, *, max_speed_rpm: float = DEFAULT_MAX_SPEED_RPM) -> dict:
-    """The Campbell part of the report: numbers and figure (the report renders them).
+def report_data(config, *, max_speed_rpm: float | None = None) -> dict:
+    """The Campbell part of the report: numbers and figure (the report renders them), over
+    0 to 1.2 times the maximum speed (default the configuration's,
+    :attr:`~ambrotor.config.MachineConfig.max_speed_rpm`).
 
     Returns
     -------

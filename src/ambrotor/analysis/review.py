@@ -135,11 +135,14 @@ def review(config, *, campbell=None, sensitivity=None, runup=None, capacity=None
     ----------
     config : MachineConfig
     campbell : CampbellResult, optional
-        Default :func:`ambrotor.analysis.campbell.campbell` (0 to 1.2 x 24 000 rpm).
+        Default :func:`ambrotor.analysis.campbell.campbell`: 0 to 1.2 x the
+        configuration's maximum speed (:attr:`~ambrotor.config.MachineConfig.max_speed_rpm`:
+        ``review.max_speed_rpm``, default the configured speed).
     sensitivity : list of SensitivityResult, optional
         Default: at the configured speed and at standstill.
     runup : RunupResult, optional
-        Default :func:`ambrotor.analysis.runup.runup` of the configured eccentricity.
+        Default :func:`ambrotor.analysis.runup.runup` of the configured eccentricity, over
+        the same speed range.
     capacity : LoadCapacity, optional
         Default :func:`ambrotor.analysis.capacity.max_static_load`.
     sudden : SimulationResult, optional
@@ -186,11 +189,19 @@ def review(config, *, campbell=None, sensitivity=None, runup=None, capacity=None
     worst = float(np.max(campbell.max_real_part))
     top = float(campbell.speed_rpm[-1])
     k = int(np.argmax(campbell.max_real_part))
+    if campbell.max_speed_rpm != config.max_speed_rpm:
+        speed_source = "the Campbell diagram given"
+    elif rv.max_speed_rpm is not None and rv.max_speed_rpm >= config.rotor.speed_rpm:
+        speed_source = "review.max_speed_rpm"
+    elif config.rotor.speed_rpm > 0:
+        speed_source = "the configured rotor.speed_rpm"
+    else:
+        speed_source = "a rotor at standstill: the default of review.max_speed_rpm"
     out.append(Criterion(
         "stability", f"stability from 0 to {top:.0f} rpm (largest real part of the "
         "closed-loop eigenvalues)", worst, float(rv.max_real_part), "1/s", worst < rv.max_real_part,
-        "<", f"no unstable mode up to 1.2 x the maximum speed of {campbell.max_speed_rpm:.0f} "
-        "rpm (review.max_real_part)",
+        "<", f"no unstable mode up to {top / campbell.max_speed_rpm:.2g} x the maximum speed "
+        f"of {campbell.max_speed_rpm:.0f} rpm ({speed_source}; review.max_real_part)",
         f"largest real part {worst:.4g} 1/s at {campbell.speed_rpm[k]:.0f} rpm"
         + ("" if campbell.instability_speed_rpm is None else
            f"; a mode is unstable from {campbell.instability_speed_rpm:.0f} rpm"),

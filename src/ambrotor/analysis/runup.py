@@ -190,7 +190,7 @@ def linear_orbit(config, speeds_rpm, eccentricity) -> np.ndarray:
 
 def runup(config, speeds_rpm=None, *, eccentricity: float | None = None,
           grade: float | None = None, service_speed_rpm=None, duration: float | None = None,
-          max_speed_rpm: float = 24000.0, points: int = DEFAULT_POINTS,
+          max_speed_rpm: float | None = None, points: int = DEFAULT_POINTS,
           solver=None) -> RunupResult:
     """Unbalance orbit of the nonlinear model over a range of speeds.
 
@@ -209,8 +209,9 @@ def runup(config, speeds_rpm=None, *, eccentricity: float | None = None,
         ``"each"``: every speed of the sweep is its own service speed.
     duration : float, optional
         Simulated time per speed, s (default: the configuration's).
-    max_speed_rpm : float
-        Maximum operating speed of the default grid, rpm.
+    max_speed_rpm : float, optional
+        Maximum operating speed of the default grid, rpm (default: the configuration's,
+        :attr:`~ambrotor.config.MachineConfig.max_speed_rpm`).
     points : int
         Number of speeds of the default grid.
     solver : Solver, optional
@@ -225,6 +226,8 @@ def runup(config, speeds_rpm=None, *, eccentricity: float | None = None,
         Both or invalid unbalance inputs; an eccentricity that reaches the gap.
     """
     if speeds_rpm is None:
+        if max_speed_rpm is None:
+            max_speed_rpm = config.max_speed_rpm
         if not (math.isfinite(max_speed_rpm) and max_speed_rpm > 0):
             raise ConfigError(f"max speed = {max_speed_rpm!r}: must be a positive number of rpm")
         if int(points) < 2:
@@ -269,8 +272,9 @@ def runup(config, speeds_rpm=None, *, eccentricity: float | None = None,
 
 
 def report_data(config, *, grade: float | None = None) -> dict:
-    """The run-up part of the report: the configured eccentricity over 0..28 800 rpm,
-    numbers and figure (the report renders them).
+    """The run-up part of the report: the configured eccentricity over 0 to 1.2 times
+    the configuration's maximum speed (:attr:`~ambrotor.config.MachineConfig.max_speed_rpm`,
+    28 800 rpm for the l75 preset), numbers and figure (the report renders them).
 
     Parameters
     ----------

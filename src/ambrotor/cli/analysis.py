@@ -19,7 +19,8 @@ __all__ = ["register", "cmd_campbell", "cmd_sensitivity", "cmd_modes"]
 def cmd_campbell(args) -> int:
 
     config = load_args_config(args)
-    if not math.isfinite(args.max_speed) or args.max_speed <= 0:
+    if args.max_speed is not None and (not math.isfinite(args.max_speed)
+                                       or args.max_speed <= 0):
         raise amb.ConfigError(f"--max-speed {args.max_speed!r}: must be a positive number of rpm")
     if args.points < 2:
         raise amb.ConfigError(f"--points {args.points}: need at least 2 speeds")
@@ -103,9 +104,10 @@ def _campbell_options(p, common):
                      "damping ratios, forward/backward whirl, the speed at which a mode turns "
                      "unstable.")
     common(p)
-    p.add_argument("--max-speed", type=float, default=amb.CAMPBELL_MAX_SPEED_RPM, metavar="RPM",
-                   help=f"maximum operating speed, rpm (default {amb.CAMPBELL_MAX_SPEED_RPM:.0f}); "
-                        f"the diagram runs to {amb.CAMPBELL_SPEED_MARGIN:g} x it")
+    p.add_argument("--max-speed", type=float, default=None, metavar="RPM",
+                   help="maximum operating speed, rpm (default: the configuration's, "
+                        "review.max_speed_rpm or else rotor.speed_rpm; 24000 for the l75 "
+                        f"preset); the diagram runs to {amb.CAMPBELL_SPEED_MARGIN:g} x it")
     p.add_argument("--points", type=int, default=amb.CAMPBELL_POINTS, metavar="N",
                    help=f"number of speeds (default {amb.CAMPBELL_POINTS})")
     p.add_argument("--json", action="store_true",

@@ -26,7 +26,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 import tomli_w
 
 from .errors import ConfigError
-from .review import ReviewConfig
+from .review import STANDSTILL_MAX_SPEED_RPM, ReviewConfig
 from .section import Section
 from .shaft import (
     RIGID_BODY_KEYS,
@@ -420,6 +420,23 @@ class MachineConfig(Section):
             except ValidationError as err:
                 raise ValueError(_format_error(err, data, prefix=f"disk[{i}]")) from None
         return {**data, "rotor": rigid_body_from_shaft(data.get("rotor") or {}, shaft, disks)}
+
+    @property
+    def max_speed_rpm(self) -> float:
+        """Maximum operating speed, rpm: the design review's stability criterion (its
+        Campbell diagram) and unbalance run-up cover 0 to 1.2 times it.
+
+        ``review.max_speed_rpm`` if given, else the configured ``rotor.speed_rpm`` (a
+        configuration describes the machine at its speed; without a stated maximum, that
+        speed is the top of its operating range, and the factor 1.2 is the margin above
+        it); never below the configured speed, which the review must cover. A rotor
+        configured at standstill without the key: :data:`STANDSTILL_MAX_SPEED_RPM`.
+        """
+        speed = float(self.rotor.speed_rpm)
+        given = self.review.max_speed_rpm
+        if given is not None:
+            return max(float(given), speed)
+        return speed if speed > 0 else STANDSTILL_MAX_SPEED_RPM
 
     @property
     def levers(self) -> tuple[float, float, float, float]:

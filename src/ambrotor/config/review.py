@@ -4,7 +4,10 @@ Every limit has a default taken from a standard or from the paper, so that a con
 without a ``[review]`` section is reviewed against:
 
 * stability: every closed-loop mode of the linearised rotor has a real part below
-  ``max_real_part`` (0 1/s) from standstill to 1.2 times the maximum speed;
+  ``max_real_part`` (0 1/s) from standstill to 1.2 times the maximum speed
+  (``max_speed_rpm``, default the configured ``rotor.speed_rpm``: see
+  :attr:`ambrotor.config.MachineConfig.max_speed_rpm`); the unbalance run-up below covers
+  the same range;
 * ISO 14839-3:2006 (stability margin): the peak of every axis's sensitivity function in
   zone ``sensitivity_zone`` or better (default ``"B"``: zones A and B allowed; the zone
   boundaries are 3, 4 and 5, i.e. 9.5, 12 and 14 dB). Zone A is where newly commissioned
@@ -29,7 +32,8 @@ from typing import Annotated, Literal, Optional
 
 from pydantic import BaseModel, ConfigDict, Field
 
-__all__ = ["ReviewConfig", "ISO_14839_2_ZONE_FRACTIONS", "ISO_14839_3_ZONE_PEAKS"]
+__all__ = ["ReviewConfig", "ISO_14839_2_ZONE_FRACTIONS", "ISO_14839_3_ZONE_PEAKS",
+           "STANDSTILL_MAX_SPEED_RPM"]
 
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegative = Annotated[float, Field(ge=0, allow_inf_nan=False)]
@@ -42,12 +46,21 @@ ISO_14839_2_ZONE_FRACTIONS = {"A": 0.3, "B": 0.4, "C": 0.5}
 ISO_14839_3_ZONE_PEAKS = {"A": 3.0, "B": 4.0, "C": 5.0}
 """ISO 14839-3:2006: upper boundary of each zone, peak of the sensitivity function."""
 
+STANDSTILL_MAX_SPEED_RPM = 24000.0
+"""Maximum speed of a rotor configured at standstill (``rotor.speed_rpm = 0``) without
+``review.max_speed_rpm``, rpm: the l75 preset's (its speed range needs a top)."""
+
 
 class ReviewConfig(BaseModel):
     """Limits of the design review (``[review]``; every key optional).
 
     Attributes
     ----------
+    max_speed_rpm : float, optional
+        Maximum operating speed, rpm: the stability criterion's Campbell diagram and the
+        unbalance run-up cover 0 to 1.2 times it, or 1.2 times the configured
+        ``rotor.speed_rpm`` if that is higher (default: the configured speed; see
+        :attr:`ambrotor.config.MachineConfig.max_speed_rpm`).
     max_real_part : float
         Largest allowed real part of a closed-loop eigenvalue over the speed range, 1/s
         (default 0: no unstable mode).
@@ -70,6 +83,7 @@ class ReviewConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True, strict=True)
 
+    max_speed_rpm: Optional[Positive] = None
     max_real_part: Finite = 0.0
     sensitivity_zone: Zone = "B"
     displacement_zone: Zone = "B"
