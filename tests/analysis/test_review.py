@@ -278,6 +278,14 @@ def test_the_verdict_table_comes_first(l75_html):
     assert h2[0] == "Design review"
 
 
+def test_the_model_section_describes_the_rigid_rotor(l75_html):
+    model = l75_html[l75_html.index('<section id="model">'):]
+    model = model[:model.index("</section>")]
+    assert "The rotor is rigid, with four degrees of freedom" in model
+    assert "The rotor is flexible" not in model
+    assert "<figcaption>Closed-loop poles of the full rotor (16 states)</figcaption>" in l75_html
+
+
 def test_every_criterion_is_in_the_table_with_a_link_to_its_evidence(l75_html, l75_results):
     for e in l75_results["review"]:
         m = re.search(rf'<tr class="(pass|fail)" id="criterion-{e["key"]}">(.*?)</tr>',

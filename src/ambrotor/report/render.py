@@ -211,8 +211,24 @@ def _largest_stable_at(entry: dict, speed: float):
     return f"{num(a, 3, 1e6)} µm"
 
 
+def model_facts(config) -> dict:
+    """What the report's model section says about the rotor: ``flexible`` (bool), the
+    number of ``states`` of its linearised closed loop (simplified coils, no filter), and
+    for a flexible rotor its finite-element shaft: ``elements``, ``disks``, ``length_mm``,
+    ``modes`` (bending modes kept per plane), ``damping_ratio`` (modal) and ``ross_file``
+    (None unless the shaft comes from one)."""
+    if config.shaft is None:
+        return {"flexible": False, "states": 16}
+    shaft = config.structure()
+    modes = int(config.shaft.modes)
+    return {"flexible": True, "states": 16 + 4 * modes, "elements": len(shaft.elements),
+            "disks": len(shaft.disks), "length_mm": 1e3 * float(shaft.length),
+            "modes": modes, "damping_ratio": float(config.shaft.damping_ratio),
+            "ross_file": config.shaft.ross_file}
+
+
 def _context(config, results: dict, images: dict) -> dict:
-    return {"config": config, "r": results, "images": images,
+    return {"config": config, "r": results, "images": images, "mf": model_facts(config),
             "scenarios": BUILTIN_SCENARIOS, "coordinates": COORDINATES,
             "largest_stable_at": _largest_stable_at}
 

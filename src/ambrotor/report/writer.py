@@ -163,7 +163,7 @@ def compute_report(config, progress=None) -> ReportData:
         [(f"{config.rotor.speed_rpm:g} rpm, consistent sign", rotor_poles["consistent"]),
          (f"{config.rotor.speed_rpm:g} rpm, printed sign", rotor_poles["paper_torque_sign"]),
          ("0 rpm, consistent sign", rotor_poles_rest)],
-        "Closed-loop poles of the 16-state rotor")
+        f"Closed-loop poles of the {len(rotor_poles['consistent'])}-state rotor")
     tick("rotor poles")
 
     # --- 1-DOF models: eq. 11 against eq. 12 ------------------------------------------
