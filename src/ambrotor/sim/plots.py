@@ -8,11 +8,13 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from ..model.layout import COORDINATES, S_I1, S_PH, S_TH, S_XC, S_YC
+from ..cases.packing import tilt_lever
+from ..model.layout import COORDINATES, S_I1, S_XC, S_YC
 
 __all__ = [
     "plot_response", "plot_pole_zero", "plot_compare", "plot_rotor_poles", "plot_bearing_models",
-    "plot_capacity",
+    "plot_capacity", "at_rounding_level", "rounding_threshold", "ROUNDING_LEVEL",
+    "NEGLIGIBLE_FRACTION",
 ]
 
 _SCALE = {"xc": (1e6, "µm"), "yc": (1e6, "µm"), "theta": (1e6, "µrad"), "phi": (1e6, "µrad")}
@@ -23,19 +25,57 @@ def _figure(w=9.0, h=6.0) -> Figure:
 
 
 ROUNDING_LEVEL = 1e-12
-"""A coordinate whose magnitude stays below this (m or rad) is rounding noise: it is
-labelled as such instead of plotted."""
+"""Absolute floor, m at a bearing: a coordinate below it is at rounding level in any run."""
+
+NEGLIGIBLE_FRACTION = 1e-4
+"""A coordinate whose motion at the bearings stays below this fraction of the run's largest
+bearing displacement (e.g. the yc or the tilt of a translation step, a coupling of the
+second order) is labelled "at rounding level" instead of plotted: at 1e-4 of the motion
+it is a fraction of a pixel on any axis that shows the motion, and what a plot of it
+shows is noise."""
 
 
-def _at_rounding_level(x) -> bool:
-    x = np.asarray(x, dtype=float)
-    return bool(np.all(np.isfinite(x)) and np.max(np.abs(x), initial=0.0) < ROUNDING_LEVEL)
+def rounding_threshold(result) -> float:
+    """The level, in m at a bearing, below which a coordinate of ``result`` counts as
+    rounding: :data:`NEGLIGIBLE_FRACTION` of the run's largest bearing-axis displacement
+    (finite samples), at least :data:`ROUNDING_LEVEL`."""
+    d = np.asarray(result.displacements, dtype=float)
+    d = d[np.isfinite(d)]
+    largest = float(np.max(np.abs(d), initial=0.0))
+    return max(ROUNDING_LEVEL, NEGLIGIBLE_FRACTION * largest)
 
 
-def _rounding_note(ax, names, unit):
-    ax.text(0.5, 0.5, f"{' and '.join(names)}: stay{'s' if len(names) == 1 else ''} at "
-            f"rounding level (< {ROUNDING_LEVEL * 1e6:g} {unit})", transform=ax.transAxes,
-            ha="center", va="center", fontsize=9, color="0.35")
+def _at_bearing(result, name: str) -> float:
+    """m at the farther bearing per unit of the coordinate ``name`` (1 for a translation,
+    the longer lever arm for a tilt)."""
+    return tilt_lever(result.config) if name in ("theta", "phi") else 1.0
+
+
+def at_rounding_level(result, name: str) -> bool:
+    """Whether the coordinate ``name`` (``xc``, ``yc``, ``theta``, ``phi``) of ``result``
+    stays below :func:`rounding_threshold` at the bearings (and is finite throughout)."""
+    x = np.asarray(result.states[:, COORDINATES[name]], dtype=float)
+    if not np.all(np.isfinite(x)):
+        return False
+    return bool(np.max(np.abs(x), initial=0.0) * _at_bearing(result, name)
+                < rounding_threshold(result))
+
+
+def _rounding_text(result, names, unit, sep=" ") -> str:
+    """'xc and yc stay at rounding level (< 0.00052 µm, 0.0001 of the largest bearing
+    displacement)': the level in the plot's unit (µm, or µrad for tilts); ``sep`` between
+    its parts ("\\n": a note in the middle of an axes, which must fit its width)."""
+    threshold = rounding_threshold(result)
+    level = threshold / _at_bearing(result, names[0]) * 1e6
+    basis = (f"{NEGLIGIBLE_FRACTION:g} of the largest{sep}bearing displacement"
+             if threshold > ROUNDING_LEVEL else "the absolute floor")
+    return (f"{' and '.join(names)} stay{'s' if len(names) == 1 else ''} at rounding level"
+            f"{sep}(< {level:.2g} {unit}, {basis})")
+
+
+def _rounding_note(ax, result, names, unit):
+    ax.text(0.5, 0.5, _rounding_text(result, names, unit, sep="\n"), transform=ax.transAxes,
+            ha="center", va="center", fontsize=9, color="0.35", multialignment="center")
 
 
 def _few_ticks(ax, n=6, y=True):
@@ -46,12 +86,14 @@ def _few_ticks(ax, n=6, y=True):
         ax.yaxis.set_major_locator(MaxNLocator(5))
 
 
-def _signals(ax, t, pairs, unit, ylabel):
-    """Plot the (name, SI values) pairs that are more than rounding noise; name the rest."""
-    quiet = [name for name, x in pairs if _at_rounding_level(x)]
-    shown = [(name, x) for name, x in pairs if name not in quiet]
-    for name, x in shown:
-        ax.plot(t, np.asarray(x) * 1e6, label=name)
+def _signals(ax, result, names, unit, ylabel):
+    """Plot the coordinates ``names`` of ``result`` that are more than rounding noise (in
+    ``unit``: µm or µrad); name the rest (:func:`at_rounding_level`)."""
+    t = result.t
+    quiet = [name for name in names if at_rounding_level(result, name)]
+    shown = [name for name in names if name not in quiet]
+    for name in shown:
+        ax.plot(t, result.states[:, COORDINATES[name]] * 1e6, label=name)
     if shown:
         ax.legend(loc="upper right", fontsize=8)
         _few_ticks(ax)
@@ -59,19 +101,20 @@ def _signals(ax, t, pairs, unit, ylabel):
         ax.set_yticks([])
     if quiet:
         if shown:
-            ax.set_title(f"{' and '.join(quiet)} at rounding level (< "
-                         f"{ROUNDING_LEVEL * 1e6:g} {unit})", fontsize=8, color="0.35",
+            ax.set_title(_rounding_text(result, quiet, unit), fontsize=8, color="0.35",
                          loc="left")
         else:
-            _rounding_note(ax, quiet, unit)
+            _rounding_note(ax, result, quiet, unit)
     ax.set_ylabel(f"{ylabel} [{unit}]")
 
 
 def plot_response(result, title: str | None = None) -> Figure:
     """Time responses of the four coordinates and currents, and the centre-of-mass orbit.
 
-    A coordinate that stays at rounding level (below :data:`ROUNDING_LEVEL`, e.g. the tilt
-    of a translation step) is named as such instead of plotted.
+    A coordinate that stays at rounding level (:func:`at_rounding_level`: its motion at
+    the bearings below :data:`NEGLIGIBLE_FRACTION` of the run's largest bearing
+    displacement, e.g. the tilt of a translation step or the translation of a tilt step)
+    is named as such, with that level, instead of plotted.
 
     Parameters
     ----------
@@ -86,8 +129,8 @@ def plot_response(result, title: str | None = None) -> Figure:
     ax_i = fig.add_subplot(gs[2, 0], sharex=ax_tr)
     ax_orbit = fig.add_subplot(gs[:, 1])
     s = result.states
-    _signals(ax_tr, t, [("xc", s[:, S_XC]), ("yc", s[:, S_YC])], "µm", "displacement")
-    _signals(ax_rot, t, [("theta", s[:, S_TH]), ("phi", s[:, S_PH])], "µrad", "tilt")
+    _signals(ax_tr, result, ("xc", "yc"), "µm", "displacement")
+    _signals(ax_rot, result, ("theta", "phi"), "µrad", "tilt")
     for j, name in enumerate(("i1 (xA)", "i2 (xB)", "i3 (yA)", "i4 (yB)")):
         ax_i.plot(t, s[:, S_I1 + j], label=name, lw=1)
     ax_i.set_ylabel("control current [A]")
@@ -101,10 +144,10 @@ def plot_response(result, title: str | None = None) -> Figure:
     for ax in (ax_tr, ax_rot):
         ax.tick_params(labelbottom=False)
     ax_orbit.set_title("centre-of-mass trajectory")
-    if _at_rounding_level(s[:, S_XC]) and _at_rounding_level(s[:, S_YC]):
+    if at_rounding_level(result, "xc") and at_rounding_level(result, "yc"):
         ax_orbit.set_xticks([])
         ax_orbit.set_yticks([])
-        _rounding_note(ax_orbit, ["xc", "yc"], "µm")
+        _rounding_note(ax_orbit, result, ["xc", "yc"], "µm")
     else:
         ax_orbit.plot(s[:, S_XC] * 1e6, s[:, S_YC] * 1e6, lw=0.8)
         ax_orbit.plot(s[0, S_XC] * 1e6, s[0, S_YC] * 1e6, "go", label="start")
