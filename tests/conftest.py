@@ -168,6 +168,21 @@ def big_report(tmp_path_factory, big_config_file):
     return {"dir": out, "status": status, "stdout": stdout, "stderr": stderr}
 
 
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+L75_FLEXIBLE_FILE = EXAMPLES / "l75_flexible" / "l75_flexible.toml"
+
+
+@pytest.fixture(scope="session")
+def flexible_report(tmp_path_factory):
+    """``ambrotor report --config examples/l75_flexible/l75_flexible.toml``, built once
+    (about a minute, or several on a busy machine)."""
+    out = tmp_path_factory.mktemp("report_flexible") / "report"
+    status, stdout, stderr = run_cli(["report", "--config", str(L75_FLEXIBLE_FILE),
+                                      "--out", str(out)])
+    return {"dir": out, "status": status, "stdout": stdout, "stderr": stderr,
+            "config": L75_FLEXIBLE_FILE}
+
+
 @pytest.fixture
 def cli():
     """:func:`run_cli`: call the command line in-process, capture its output."""
@@ -176,7 +191,7 @@ def cli():
 
 # Tests that use these fixtures build a whole report or start a Dask cluster: marked slow
 # here (``pytest -m "not slow"`` skips them), so that the test files need no marks of their own.
-SLOW_FIXTURES = {"l75_report", "big_report", "dask_cluster"}
+SLOW_FIXTURES = {"l75_report", "big_report", "flexible_report", "dask_cluster"}
 
 
 def pytest_collection_modifyitems(config, items):

@@ -237,6 +237,16 @@ def test_report_opens_with_its_images_and_links(page, browser, tmp_path, screens
     report = browser.new_page(viewport={"width": 1280, "height": 900})
     report.goto(html.as_uri())
     report.wait_for_load_state("load")
+    # the verdict table is the first section on screen: above every other section, its
+    # top on the first screen
+    tops = report.evaluate("""() => Array.from(document.querySelectorAll('section')).map(
+        s => [s.id, s.getBoundingClientRect().top])""")
+    assert len(tops) > 5 and tops[0][0] == "review", tops
+    review_top = dict(tops)["review"]
+    assert all(review_top < top for sid, top in tops if sid != "review"), tops
+    table = report.locator("#review table.review").bounding_box()
+    assert table is not None and 0 <= table["y"] < 900, table
+    assert report.locator("#review table.review tr[id^=criterion-]").count() == 9
     images = report.evaluate("""() => Array.from(document.images).map(
         im => [im.getAttribute('src'), im.complete && im.naturalWidth > 0])""")
     assert images and all(ok for _, ok in images), images
