@@ -97,14 +97,17 @@ def test_each_value_is_the_number_of_its_analysis(l75, l75_results, inputs):
     assert rv["load_capacity"]["limit"] == pytest.approx(math.hypot(*l75.load.operating))
     assert rv["load_capacity"]["passed"] == (
         inputs["capacity"].max_static_load >= math.hypot(*l75.load.operating))
-    # the sudden load: touchdown or not, largest bearing displacement in µm
+    # the sudden load: touchdown (no value: the table says "touchdown") or the largest
+    # bearing displacement in µm
     sud = inputs["sudden"]
     assert rv["sudden_load"]["passed"] == (sud.indices.touchdown_time is None
                                            and sud.indices.stable)
-    peak = np.max(np.abs(sud.displacements))
     if sud.indices.touchdown_time is not None:
-        peak = min(peak, l75.bearing.clearance)
-    assert rv["sudden_load"]["value"] == pytest.approx(1e6 * peak, rel=1e-9)
+        assert rv["sudden_load"]["value"] is None
+        assert rv["sudden_load"]["value_text"] == "touchdown"
+    else:
+        assert rv["sudden_load"]["value"] == pytest.approx(
+            1e6 * np.max(np.abs(sud.displacements)), rel=1e-9)
     assert rv["sudden_load"]["limit"] == pytest.approx(1e6 * l75.bearing.clearance)
     # amplifier: coil voltage R I0 + |u| and current I0 + |i| of the paper's cases
     b = l75.bearing
@@ -185,7 +188,57 @@ def test_the_limits_default_and_come_from_the_amplifier(l75, inputs):
         0.5e6 * l75.bearing.clearance)
 
 
+def test_a_sudden_load_that_touches_down_says_so_instead_of_a_clamped_number(l75, inputs):
+    sud = inputs["sudden"]
+    assert sud.indices.touchdown_time is not None  # the paper's 10 N from rest lands
+    c = review(l75, **inputs)["sudden_load"]
+    assert not c.passed
+    assert c.value is None and c.value_text == "touchdown"
+    assert c.limit == pytest.approx(1e6 * l75.bearing.clearance)
+    assert (f"touchdown at {1e3 * sud.indices.touchdown_time:.3g} ms on "
+            f"{sud.indices.touchdown_axis}") in c.detail
+    assert c.to_dict()["value"] is None and c.to_dict()["value_text"] == "touchdown"
+    # half the load is held: the value is the largest bearing displacement, in µm
+    light = l75.replace(load={"operating": [5.0, 0.0]})
+    held = simulate(light, BUILTIN_SCENARIOS["fig11_unbalance"].with_(start="rest"))
+    assert held.indices.touchdown_time is None and held.indices.stable
+    c = review(light, **{**inputs, "sudden": held})["sudden_load"]
+    peak = float(np.max(np.abs(held.displacements)))
+    assert c.passed and c.value_text == ""
+    assert c.value == pytest.approx(1e6 * peak, rel=1e-12)
+    assert 0 < c.value < c.limit
+    assert f"{100 * peak / l75.bearing.clearance:.0f} % of the clearance" in c.detail
+
+
+@pytest.mark.parametrize("change, max_speed, source", [
+    ({}, 24000.0, "review.max_speed_rpm"),                        # the preset's key
+    ({"review": {"max_speed_rpm": 30000.0}}, 30000.0, "review.max_speed_rpm"),
+    ({"review": {"max_speed_rpm": None}}, 20000.0, "rotor.speed_rpm"),   # the default
+    # a key below the configured speed: the review still covers the configured speed
+    ({"review": {"max_speed_rpm": 10000.0}}, 20000.0, "rotor.speed_rpm"),
+    ({"review": {"max_speed_rpm": None}, "rotor": {"speed_rpm": 5000.0}}, 5000.0,
+     "rotor.speed_rpm"),
+    ({"review": {"max_speed_rpm": None}, "rotor": {"speed_rpm": 0.0}}, 24000.0, "standstill"),
+])
+def test_the_speed_range_of_the_review_follows_its_key(l75, inputs, change, max_speed, source):
+    cfg = l75.replace(**change)
+    assert cfg.max_speed_rpm == max_speed
+    top = 1.2 * max_speed
+    cb = campbell(cfg, points=3)  # the default range: the configuration's
+    assert cb.max_speed_rpm == max_speed
+    assert cb.speed_rpm[0] == 0.0 and cb.speed_rpm[-1] == pytest.approx(top, rel=1e-12)
+    c = review(cfg, **{**inputs, "campbell": cb})["stability"]
+    assert c.criterion.startswith(f"stability from 0 to {top:.0f} rpm")
+    assert f"1.2 x the maximum speed of {max_speed:.0f} rpm" in c.basis
+    assert source in c.basis
+    assert c.value == pytest.approx(float(np.max(cb.max_real_part)), rel=1e-12)
+    # the unbalance run-up covers the same range
+    ru = runup(cfg, points=2, duration=0.05)
+    assert ru.speed_rpm[-1] == pytest.approx(top, rel=1e-12)
+
+
 @pytest.mark.parametrize("values, start", [
+    ({"max_speed_rpm": 0.0}, "review.max_speed_rpm = 0.0"),
     ({"sensitivity_zone": "E"}, "review.sensitivity_zone = 'E'"),
     ({"displacement_zone": 2}, "review.displacement_zone = 2"),
     ({"step_amplitude": -1e-4}, "review.step_amplitude = -0.0001"),
@@ -223,6 +276,14 @@ def test_the_verdict_table_comes_first(l75_html):
     assert body.index('<table class="review">') < body.index('<section id="machine">')
     h2 = re.findall(r"<h2>(.*?)</h2>", body)
     assert h2[0] == "Design review"
+
+
+def test_the_model_section_describes_the_rigid_rotor(l75_html):
+    model = l75_html[l75_html.index('<section id="model">'):]
+    model = model[:model.index("</section>")]
+    assert "The rotor is rigid, with four degrees of freedom" in model
+    assert "The rotor is flexible" not in model
+    assert "<figcaption>Closed-loop poles of the full rotor (16 states)</figcaption>" in l75_html
 
 
 def test_every_criterion_is_in_the_table_with_a_link_to_its_evidence(l75_html, l75_results):

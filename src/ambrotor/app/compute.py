@@ -80,8 +80,9 @@ def response(config, scenario) -> dict:
 
 def pane_results(config) -> dict:
     """The library results the slow panes show, computed as the report computes them:
-    ``campbell`` (``ambrotor.campbell``: 0 .. 1.2 x 24 000 rpm, 121 speeds plus the
-    maximum and the set one), ``sensitivity`` (``ambrotor.sensitivity`` at the set speed),
+    ``campbell`` (``ambrotor.campbell``: 0 .. 1.2 x the maximum speed, review.max_speed_rpm or
+    the set speed, 121 speeds plus the maximum and the set one), ``sensitivity``
+    (``ambrotor.sensitivity`` at the set speed),
     ``capacity`` (``ambrotor.max_static_load``)."""
     return {"campbell": amb.campbell(config), "sensitivity": amb.sensitivity(config),
             "capacity": amb.max_static_load(config)}

@@ -26,7 +26,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 import tomli_w
 
 from .errors import ConfigError
-from .review import ReviewConfig
+from .review import STANDSTILL_MAX_SPEED_RPM, ReviewConfig
 from .section import Section
 from .shaft import (
     RIGID_BODY_KEYS,
@@ -54,6 +54,7 @@ __all__ = [
     "parse_config",
     "preset_names",
     "dump_config",
+    "editable_dump",
 ]
 
 Positive = Annotated[float, Field(gt=0, allow_inf_nan=False)]
@@ -422,6 +423,23 @@ class MachineConfig(Section):
         return {**data, "rotor": rigid_body_from_shaft(data.get("rotor") or {}, shaft, disks)}
 
     @property
+    def max_speed_rpm(self) -> float:
+        """Maximum operating speed, rpm: the design review's stability criterion (its
+        Campbell diagram) and unbalance run-up cover 0 to 1.2 times it.
+
+        ``review.max_speed_rpm`` if given, else the configured ``rotor.speed_rpm`` (a
+        configuration describes the machine at its speed; without a stated maximum, that
+        speed is the top of its operating range, and the factor 1.2 is the margin above
+        it); never below the configured speed, which the review must cover. A rotor
+        configured at standstill without the key: :data:`STANDSTILL_MAX_SPEED_RPM`.
+        """
+        speed = float(self.rotor.speed_rpm)
+        given = self.review.max_speed_rpm
+        if given is not None:
+            return max(float(given), speed)
+        return speed if speed > 0 else STANDSTILL_MAX_SPEED_RPM
+
+    @property
     def levers(self) -> tuple[float, float, float, float]:
         """Signed lever arms (a, b, sensor a, sensor b) of the rigid-body kinematics, m:
         x_A = x_c + a theta, x_B = x_c - b theta (likewise for the sensors). The rigid
@@ -455,7 +473,7 @@ class MachineConfig(Section):
         **sections : dict
             ``section={key: value}`` pairs, e.g. ``replace(rotor={"speed_rpm": 0})``.
         """
-        data = _editable_dump(self)
+        data = editable_dump(self)
         for section, values in sections.items():
             if section == "name":
                 data["name"] = values
@@ -471,9 +489,10 @@ class MachineConfig(Section):
         return parse_config(data, source=self.name)
 
 
-def _editable_dump(config: MachineConfig, **kwargs) -> dict:
-    """The configuration as a dict that validates again: without the rigid-body keys a
-    shaft computes."""
+def editable_dump(config: MachineConfig, **kwargs) -> dict:
+    """The configuration as a dict that validates again (:func:`parse_config`): its
+    ``model_dump(**kwargs)`` without the rigid-body keys a shaft computes (a flexible
+    rotor's mass, inertias and bearing levers), which a configuration must not give."""
     data = config.model_dump(**kwargs)
     if config.shaft is not None:
         for key in RIGID_BODY_KEYS:
@@ -568,7 +587,7 @@ def load_preset(name: str = "l75") -> MachineConfig:
 
 def dump_config(config: MachineConfig) -> str:
     """Return the configuration as TOML text (every key, defaults included)."""
-    data = _editable_dump(config, exclude_none=True)
+    data = editable_dump(config, exclude_none=True)
     if not data.get("disk"):
         data.pop("disk", None)
     return tomli_w.dumps(data)
