@@ -8,6 +8,7 @@ import base64
 import json
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,8 +16,10 @@ import pytest
 from ambrotor import (
     BUILTIN_SCENARIOS,
     ConfigError,
+    Scenario,
     campbell,
     max_static_load,
+    pack_run,
     parse_config,
     review,
     runup,
@@ -26,6 +29,9 @@ from ambrotor import (
 )
 from ambrotor.report import ReportData
 from ambrotor.report.render import render_html
+
+L75_FLEXIBLE_FILE = (Path(__file__).resolve().parents[2] / "examples" / "l75_flexible"
+                     / "l75_flexible.toml")
 
 CRITERIA = ("stability", "sensitivity", "unbalance_response", "load_capacity", "sudden_load",
             "peak_voltage", "peak_current", "stable_step", "stable_impulse")
@@ -342,3 +348,93 @@ def test_columns_do_not_mix_units(l75_html):
     assert rows["fig9_step"][col["peak tilt [mrad]"]] == "–"
     assert rows["fig10_step"][col["peak displacement [&micro;m]"]] == "–"
     assert rows["fig11_unbalance"][col["orbit amplitude [&micro;m]"]] != "–"
+
+
+# --- the sampled controller as configured ------------------------------------------------
+
+def _sampled_rates(config):
+    """Growth rates (1/s) and frequencies (Hz) of the linearised sampled loop of
+    ``config``'s [sampling] section, the eigenvalues of a delay at mu = 0 left out."""
+    from ambrotor.model.linear import sampled_closed_loop
+
+    p, _, _ = pack_run(config, Scenario("initial", amplitude=0.0))
+    s = config.sampling
+    eig = sampled_closed_loop(p, 1.0 / s.rate_hz, s.delay)
+    return eig[np.isfinite(eig.real)]
+
+
+def test_a_continuous_controller_has_no_sampled_criterion(l75, inputs):
+    assert l75.sampling is None
+    assert "sampled_stability" not in {c.key for c in review(l75, **inputs).criteria}
+
+
+@pytest.mark.parametrize("rate, delay", [(10_000.0, False), (10_000.0, True), (1500.0, False),
+                                         (1500.0, True)])
+def test_a_sampled_controller_is_judged_as_built(l75, inputs, rate, delay):
+    """The criterion is the largest growth rate of the discrete loop (not the continuous
+    Campbell diagram's); at 1.5 kHz a one-sample computation delay destabilises the
+    rigid l75, which the continuous loop and the loop without delay do not show."""
+    cfg = l75.replace(sampling={"rate_hz": rate, "delay": delay})
+    rv = review(cfg, **inputs)
+    c = rv["sampled_stability"]
+    eig = _sampled_rates(cfg)
+    assert c.value == pytest.approx(float(np.max(eig.real)), rel=1e-12)
+    assert c.limit == cfg.review.max_real_part and c.unit == "1/s"
+    assert c.passed == (c.value < c.limit)
+    assert c.passed == (not (rate == 1500.0 and delay))
+    assert f"sampled at {rate:.0f} Hz" in c.basis
+    assert ("computation delay" in c.basis) == delay
+    assert rv.passed is False or c.passed
+
+
+def test_the_sampled_loops_growth_is_what_the_nonlinear_sampled_run_shows(l75):
+    """Known answer: the discrete linear loop with a delay at 1.5 kHz grows at ~173 1/s;
+    the nonlinear sampled simulation of a 1 nm offset grows at that rate (envelopes of two
+    10 ms windows, a sampled 232 Hz oscillation: 15 %), and without the delay decays."""
+    cfg = l75.replace(sampling={"rate_hz": 1500.0, "delay": True})
+    eig = _sampled_rates(cfg)
+    sigma = float(np.max(eig.real))
+    assert sigma > 100.0
+    r = simulate(cfg, Scenario("initial", "xc", 1e-9), duration=0.06)
+    x, t = np.abs(r.displacements), r.t
+
+    def envelope(a, b):
+        return x[(t >= a) & (t < b)].max()
+
+    growth = math.log(envelope(0.04, 0.05) / envelope(0.02, 0.03)) / 0.02
+    assert growth == pytest.approx(sigma, rel=0.15)
+    assert not r.indices.stable
+    calm = simulate(cfg.replace(sampling={"rate_hz": 1500.0, "delay": False}),
+                    Scenario("initial", "xc", 1e-9), duration=0.06)
+    assert calm.indices.stable
+
+
+def test_sampled_loop_tends_to_the_continuous_one_as_the_period_shrinks(l75):
+    from ambrotor.model.linear import closed_loop_matrix, sampled_closed_loop
+
+    p, _, _ = pack_run(l75, Scenario("initial", amplitude=0.0))
+    cont = np.max(np.linalg.eigvals(closed_loop_matrix(p)).real)
+    for delay in (False, True):
+        fine = sampled_closed_loop(p, 1e-6, delay)
+        fine = fine[np.isfinite(fine.real)]
+        assert np.max(fine.real) == pytest.approx(cont, rel=1e-3)
+    # a delay adds one eigenvalue per held voltage
+    n = len(np.linalg.eigvals(closed_loop_matrix(p)))
+    assert len(sampled_closed_loop(p, 1e-4, False)) == n
+    assert len(sampled_closed_loop(p, 1e-4, True)) == n + 4
+
+
+def test_the_flexible_example_fails_the_sampled_criterion_at_10_khz_and_passes_at_20():
+    """The L75-like flexible rotor's second bending mode is destabilised by the zero-order
+    hold at 10 kHz (tests/examples/test_examples_flexible.py): the review says so once the
+    [sampling] section states the controller as built."""
+    from ambrotor import load_config
+    from ambrotor.analysis.review import _sampled_stability
+
+    flex = load_config(L75_FLEXIBLE_FILE)
+    slow = flex.replace(sampling={"rate_hz": 10_000.0})
+    c = _sampled_stability(slow, slow.review)
+    assert not c.passed and c.value > 0
+    assert c.value == pytest.approx(float(np.max(_sampled_rates(slow).real)), rel=1e-12)
+    fast = flex.replace(sampling={"rate_hz": 20_000.0})
+    assert _sampled_stability(fast, fast.review).passed

@@ -63,7 +63,8 @@ def report_data(config) -> dict | None:
     p = _params_at(config, speed)
     rate = (config.sampling.rate_hz if config.sampling is not None
             else _BENCH_SAMPLE_RATE_HZ)
-    sampled = sampled_closed_loop(p, 1.0 / rate)
+    delay = config.sampling is not None and config.sampling.delay
+    sampled = sampled_closed_loop(p, 1.0 / rate, delay)
     worst = sampled[np.argmax(sampled.real)]
     running_hz = speed / 60.0
     first = res.free_free_hz[0] if res.free_free_hz else None

@@ -127,6 +127,32 @@ def _amplifier_limits(config) -> tuple[float, float, str]:
     return (v, src_v), (i, src_i)
 
 
+def _sampled_stability(config, rv) -> Criterion:
+    """The closed loop as built: the controller sampled at ``sampling.rate_hz`` with its
+    zero-order hold (and delay), linearised at the centre at the configured speed. The
+    Campbell diagram judges the continuous loop; sampling lags every mode, and a bending
+    mode near the Nyquist frequency can be destabilised by it alone."""
+    from ..cases.scenarios import Scenario
+    from ..model.linear import sampled_closed_loop
+    from ..sim.pack import pack_run
+
+    s = config.sampling
+    p, _, _ = pack_run(config, Scenario("initial", amplitude=0.0))
+    eig = sampled_closed_loop(p, 1.0 / s.rate_hz, s.delay)
+    eig = eig[np.isfinite(eig.real)]
+    k = int(np.argmax(eig.real))
+    worst = float(eig.real[k])
+    hold = "zero-order hold" + (", one-sample computation delay" if s.delay else "")
+    return Criterion(
+        "sampled_stability", f"stability of the sampled loop at {config.rotor.speed_rpm:.0f} "
+        "rpm (largest growth rate of the discrete closed-loop eigenvalues)", worst,
+        float(rv.max_real_part), "1/s", worst < rv.max_real_part, "<",
+        f"the controller as configured: sampled at {s.rate_hz:.0f} Hz, {hold}; linearised "
+        "at the centre (review.max_real_part)",
+        f"largest growth rate {worst:.4g} 1/s at {abs(eig.imag[k]) / (2 * math.pi):.0f} Hz",
+        "campbell")
+
+
 def review(config, *, campbell=None, sensitivity=None, runup=None, capacity=None,
            sudden=None, runs=None, limits=None) -> ReviewResult:
     """Judge ``config`` against the limits of its ``[review]`` section.
@@ -206,6 +232,10 @@ def review(config, *, campbell=None, sensitivity=None, runup=None, capacity=None
         + ("" if campbell.instability_speed_rpm is None else
            f"; a mode is unstable from {campbell.instability_speed_rpm:.0f} rpm"),
         "campbell"))
+
+    # --- the sampled controller as configured ---------------------------------------------
+    if config.sampling is not None:
+        out.append(_sampled_stability(config, rv))
 
     # --- ISO 14839-3 ----------------------------------------------------------------------
     peaks = [(r.peak[ax], ax, r.speed_rpm, r.peak_frequency_hz[ax], r.zone[ax])

@@ -350,14 +350,17 @@ def static_equilibria(p: np.ndarray) -> np.ndarray:
     return y
 
 
-def sampled_closed_loop(p: np.ndarray, period: float) -> np.ndarray:
+def sampled_closed_loop(p: np.ndarray, period: float, delay: bool = False) -> np.ndarray:
     """Eigenvalues (as continuous-time rates, 1/s) of the closed loop linearised at the
     centre with the controller sampled every ``period`` s and its voltage held (zero-order
-    hold, no computation delay).
+    hold), with or without a computation ``delay`` of one period.
 
     The plant's Jacobians over the active states are discretised exactly (the matrix
-    exponential of [[A, B], [0, 0]] period) and closed by the controller's; each discrete
-    eigenvalue mu is returned as log(mu)/period (real part: growth rate).
+    exponential of [[A, B], [0, 0]] period, giving x' = Phi x + Gamma u) and closed by the
+    controller's: u = K x at once, or with the delay u_next = K x, u held meanwhile (the
+    loop's state then includes the held voltages: four eigenvalues more). Each discrete
+    eigenvalue mu is returned as log(mu)/period (real part: growth rate; mu = 0 gives
+    -inf).
     """
     from scipy.linalg import expm
 
@@ -368,5 +371,12 @@ def sampled_closed_loop(p: np.ndarray, period: float) -> np.ndarray:
     M = np.zeros((n + B.shape[1], n + B.shape[1]))
     M[:n, :n], M[:n, n:] = A, B
     E = expm(M * period)
-    mu = np.linalg.eigvals(E[:n, :n] + E[:n, n:] @ K)
-    return np.log(mu.astype(complex)) / period
+    Phi, Gamma = E[:n, :n], E[:n, n:]
+    if delay:
+        m = K.shape[0]
+        loop = np.block([[Phi, Gamma], [K, np.zeros((m, m))]])
+    else:
+        loop = Phi + Gamma @ K
+    mu = np.linalg.eigvals(loop).astype(complex)
+    with np.errstate(divide="ignore"):
+        return np.log(mu) / period
