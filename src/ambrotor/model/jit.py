@@ -320,3 +320,30 @@ def _when(flag, default, func, *args):
     def branch(flag, default, func, *args):
         return func(*args) if flag else default
     return branch
+
+
+def either(flag, if_true, if_false, *args):
+    """``if_true(*args)`` if ``flag`` else ``if_false(*args)``, in compiled code; with
+    ``flag`` a literal constant only the function chosen is compiled (see :func:`when`).
+    Not for Python callers."""
+    raise TypeError("either() is for compiled code (numba)")
+
+
+@overload(either, prefer_literal=True,
+          jit_options={**{k: v for k, v in JIT.items() if k != "cache"}, "forceinline": True})
+def _either(flag, if_true, if_false, *args):
+    if isinstance(flag, numba.types.BooleanLiteral):
+        if flag.literal_value:
+            def call_true(flag, if_true, if_false, *args):
+                return if_true(*args)
+            return call_true
+
+        def call_false(flag, if_true, if_false, *args):
+            return if_false(*args)
+        return call_false
+
+    def branch(flag, if_true, if_false, *args):
+        if flag:
+            return if_true(*args)
+        return if_false(*args)
+    return branch

@@ -51,7 +51,7 @@ import math
 import numpy as np
 
 from .bending import bending_at, bending_rates, bending_scratch, n_bending
-from .jit import JIT, JIT_INLINE, layout_entries, njit, when
+from .jit import JIT, JIT_INLINE, either, layout_entries, njit, when
 from .kinematics import lever_displacements
 from .layout import (
     N_SIGNALS,
@@ -269,6 +269,36 @@ def _extension_rates(phase, y, p, meas, dy, k, n, dj1, dj2, dj3, dj4):
 
 
 @njit(**JIT_INLINE)
+def _per_axis_product(p, u, k, n, s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13,
+                      s14, s15):
+    """The per-axis controller's voltages of run ``k`` from its 16 signals: each voltage
+    reads its own axis's four (see :func:`per_axis_gains`), 16 products."""
+    r = P_KMAT * n + k  # K[j, j + 4m] at P_KMAT + 17j + 4m
+    u[k] = p[r] * s0 + p[r + 4 * n] * s4 + p[r + 8 * n] * s8 + p[r + 12 * n] * s12
+    r += 17 * n
+    u[n + k] = p[r] * s1 + p[r + 4 * n] * s5 + p[r + 8 * n] * s9 + p[r + 12 * n] * s13
+    r += 17 * n
+    u[2 * n + k] = (p[r] * s2 + p[r + 4 * n] * s6 + p[r + 8 * n] * s10
+                    + p[r + 12 * n] * s14)
+    r += 17 * n
+    u[3 * n + k] = (p[r] * s3 + p[r + 4 * n] * s7 + p[r + 8 * n] * s11
+                    + p[r + 12 * n] * s15)
+
+
+@njit(**JIT_INLINE)
+def _full_product(p, u, k, n, s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13,
+                  s14, s15):
+    """The voltages of run ``k`` from its 16 signals through the whole gain matrix KMAT."""
+    for j in range(4):
+        r = (P_KMAT + N_SIGNALS * j) * n + k
+        u[j * n + k] = (p[r] * s0 + p[r + n] * s1 + p[r + 2 * n] * s2 + p[r + 3 * n] * s3
+                        + p[r + 4 * n] * s4 + p[r + 5 * n] * s5 + p[r + 6 * n] * s6
+                        + p[r + 7 * n] * s7 + p[r + 8 * n] * s8 + p[r + 9 * n] * s9
+                        + p[r + 10 * n] * s10 + p[r + 11 * n] * s11 + p[r + 12 * n] * s12
+                        + p[r + 13 * n] * s13 + p[r + 14 * n] * s14 + p[r + 15 * n] * s15)
+
+
+@njit(**JIT_INLINE)
 def _control_lane(phase, y, p, meas, u, k, n, ext, per_axis):
     """Control voltages of run ``k`` (flattened arrays of block width ``n``).
 
@@ -320,26 +350,8 @@ def _control_lane(phase, y, p, meas, u, k, n, ext, per_axis):
     s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15 = when(
         ext, (s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15), _extension_control,
         y, p, k, n, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15)
-    if per_axis:
-        r = P_KMAT * n + k  # K[j, j + 4m] at P_KMAT + 17j + 4m
-        u[k] = p[r] * s0 + p[r + 4 * n] * s4 + p[r + 8 * n] * s8 + p[r + 12 * n] * s12
-        r += 17 * n
-        u[n + k] = p[r] * s1 + p[r + 4 * n] * s5 + p[r + 8 * n] * s9 + p[r + 12 * n] * s13
-        r += 17 * n
-        u[2 * n + k] = (p[r] * s2 + p[r + 4 * n] * s6 + p[r + 8 * n] * s10
-                        + p[r + 12 * n] * s14)
-        r += 17 * n
-        u[3 * n + k] = (p[r] * s3 + p[r + 4 * n] * s7 + p[r + 8 * n] * s11
-                        + p[r + 12 * n] * s15)
-        return
-    for j in range(4):
-        r = (P_KMAT + N_SIGNALS * j) * n + k
-        u[j * n + k] = (p[r] * s0 + p[r + n] * s1 + p[r + 2 * n] * s2 + p[r + 3 * n] * s3
-                        + p[r + 4 * n] * s4 + p[r + 5 * n] * s5 + p[r + 6 * n] * s6
-                        + p[r + 7 * n] * s7 + p[r + 8 * n] * s8 + p[r + 9 * n] * s9
-                        + p[r + 10 * n] * s10 + p[r + 11 * n] * s11 + p[r + 12 * n] * s12
-                        + p[r + 13 * n] * s13 + p[r + 14 * n] * s14 + p[r + 15 * n] * s15)
-
+    either(per_axis, _per_axis_product, _full_product, p, u, k, n, s0, s1, s2, s3, s4, s5,
+           s6, s7, s8, s9, s10, s11, s12, s13, s14, s15)
 
 @njit(**JIT_INLINE)
 def _rhs_lane(phase, y, u, p, meas, dy, k, n, ext, bending):
