@@ -51,6 +51,7 @@ import math
 import numpy as np
 
 from .bending import bending_at, bending_rates, bending_scratch, n_bending
+from .extension import coil2_states, extension_control, extension_rates
 from .jit import JIT, JIT_INLINE, either, layout_entries, njit, when
 from .kinematics import lever_displacements
 from .layout import (
@@ -58,14 +59,10 @@ from .layout import (
     P_A,
     P_ANTIWINDUP,
     P_B,
-    P_COIL_EXACT,
     P_COUPLE,
-    P_DERIV_RATE,
     P_ECC,
     P_FLEX_A,
     P_FLEX_B,
-    P_FLEX_SA,
-    P_FLEX_SB,
     P_FX,
     P_FY,
     P_GAP,
@@ -74,9 +71,6 @@ from .layout import (
     P_I0,
     P_I_FLOOR,
     P_I_MAX,
-    P_INJ_AMP,
-    P_INJ_AXIS,
-    P_INJ_INV_OMEGA,
     P_INJ_OMEGA,
     P_INV_JR,
     P_INV_K0,
@@ -100,10 +94,6 @@ from .layout import (
     S_I2,
     S_I3,
     S_I4,
-    S_J1,
-    S_J2,
-    S_J3,
-    S_J4,
     S_PH,
     S_TH,
     S_VEX,
@@ -117,13 +107,10 @@ from .layout import (
     S_WYC,
     S_XC,
     S_YC,
-    S_Z1,
-    S_Z2,
-    S_Z3,
-    S_Z4,
     has_extension_rows,
 )
 from .magnet import magnet_force_inv
+from .sensors import injection
 
 __all__ = [
     "control_voltages", "plant_rhs", "plant_rhs_phase", "closed_loop_rhs", "local_displacements",
@@ -159,113 +146,6 @@ def _axis(K0, inv_K0, h, I0, R, floor, i_max, x, v, i, j, u, exact):
     dj = exact * (g2 * inv_K0 * (-u - R * j) - v * (I0 + j) * inv_g2)
     held_j = (abs(j) >= i_max) & (j * dj > 0.0)
     return force, (0.0 if held else di), (0.0 if held_j else dj)
-
-
-@njit(**JIT_INLINE)
-def _injection(phase, p, k, n):
-    """The sensor injection d = A sin(Omega t) of run ``k``: the axis masks (1.0 on the
-    injected axis), d (m), its integral (m s) and its rate (m/s)."""
-    inj_axis = p[P_INJ_AXIS * n + k]
-    amp = p[P_INJ_AMP * n + k]
-    cos_t = phase[2 * n + k]
-    sin_t = phase[3 * n + k]
-    d = amp * sin_t
-    d_int = amp * (1.0 - cos_t) * p[P_INJ_INV_OMEGA * n + k]
-    d_rate = amp * p[P_INJ_OMEGA * n + k] * cos_t
-    m0 = 1.0 if inj_axis == 0.0 else 0.0
-    m1 = 1.0 if inj_axis == 1.0 else 0.0
-    m2 = 1.0 if inj_axis == 2.0 else 0.0
-    m3 = 1.0 if inj_axis == 3.0 else 0.0
-    return m0, m1, m2, m3, d, d_int, d_rate
-
-
-@njit(**JIT_INLINE)
-def _sensor_displacements(phase, y, p, meas, k, n):
-    """What the four displacement sensors of run ``k`` read (m): the local displacement at
-    each sensor plus its measurement error ``meas`` and any injected test signal."""
-    a = p[P_SENSOR_A * n + k]
-    b = p[P_SENSOR_B * n + k]
-    x_c = y[S_XC * n + k]
-    x_t = y[S_TH * n + k]
-    y_c = y[S_YC * n + k]
-    y_p = y[S_PH * n + k]
-    m0, m1, m2, m3, d, _, _ = _injection(phase, p, k, n)
-    xA, xB, yA, yB = lever_displacements(x_c, y_c, x_t, y_p, a, b)
-    if y.shape[0] // n > S_EX:  # a flexible rotor: the bending at the sensors
-        bxa, bxb, bya, byb = bending_at(y, p, k, n, P_FLEX_SA, P_FLEX_SB, 0)
-        xA += bxa
-        xB += bxb
-        yA += bya
-        yB += byb
-    return (xA + meas[k] + m0 * d, xB + meas[n + k] + m1 * d,
-            yA + meas[2 * n + k] + m2 * d, yB + meas[3 * n + k] + m3 * d)
-
-
-# --- the extension rows (coil-2 currents, derivative filters) -----------------------------
-# Inlined into the lanes through model.jit.when(ext, ...), so that the 16-row kernels do
-# not compile them (numba would compile the code under ``if ext:`` into those too); inlined
-# rather than called, because a call per run keeps the loop over the runs from vectorising.
-# Per run they blend, without branches (see _axis).
-
-@njit(**JIT_INLINE)
-def _extension_signals(y, p, k, n, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15):
-    """Controller signals s8..s15 of run ``k`` with the extension rows: with a derivative
-    filter the rates are (s - z)/tau instead of the sensors' rates; with the exact coil
-    model the control currents are (i - j)/2."""
-    rate = p[P_DERIV_RATE * n + k]
-    f = 1.0 if rate > 0.0 else 0.0
-    e = 0.5 * p[P_COIL_EXACT * n + k]
-    return (s8 + f * ((s4 - y[S_Z1 * n + k]) * rate - s8),
-            s9 + f * ((s5 - y[S_Z2 * n + k]) * rate - s9),
-            s10 + f * ((s6 - y[S_Z3 * n + k]) * rate - s10),
-            s11 + f * ((s7 - y[S_Z4 * n + k]) * rate - s11),
-            s12 - e * (s12 + y[S_J1 * n + k]), s13 - e * (s13 + y[S_J2 * n + k]),
-            s14 - e * (s14 + y[S_J3 * n + k]), s15 - e * (s15 + y[S_J4 * n + k]))
-
-
-@njit(**JIT_INLINE)
-def _extension_control(y, p, k, n, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15):
-    """Controller signals s4..s15 of run ``k`` with the extension rows: what the sensors
-    read of a flexible rotor's bending (the integrals hold it already), then
-    :func:`_extension_signals`."""
-    if y.shape[0] // n > S_EX:
-        bxa, bxb, bya, byb = bending_at(y, p, k, n, P_FLEX_SA, P_FLEX_SB, 0)
-        s4 += bxa
-        s5 += bxb
-        s6 += bya
-        s7 += byb
-        bxa, bxb, bya, byb = bending_at(y, p, k, n, P_FLEX_SA, P_FLEX_SB, S_VEX - S_EX)
-        s8 += bxa
-        s9 += bxb
-        s10 += bya
-        s11 += byb
-    s8, s9, s10, s11, s12, s13, s14, s15 = _extension_signals(
-        y, p, k, n, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15)
-    return s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15
-
-
-@njit(**JIT_INLINE)
-def _coil2_states(y, p, k, n):
-    """(exact, j1, j2, j3, j4) of run ``k``: the exact-coil flag (1.0 or 0.0) and the
-    coil-2 current deviations, A."""
-    return (p[P_COIL_EXACT * n + k], y[S_J1 * n + k], y[S_J2 * n + k], y[S_J3 * n + k],
-            y[S_J4 * n + k])
-
-
-@njit(**JIT_INLINE)
-def _extension_rates(phase, y, p, meas, dy, k, n, dj1, dj2, dj3, dj4):
-    """Derivatives of the extension rows of run ``k``: the coil-2 current rates, and the
-    filters' z' = (s - z)/tau on what each sensor reads (0: held)."""
-    dy[S_J1 * n + k] = dj1
-    dy[S_J2 * n + k] = dj2
-    dy[S_J3 * n + k] = dj3
-    dy[S_J4 * n + k] = dj4
-    rate = p[P_DERIV_RATE * n + k]
-    s4, s5, s6, s7 = _sensor_displacements(phase, y, p, meas, k, n)
-    dy[S_Z1 * n + k] = (s4 - y[S_Z1 * n + k]) * rate
-    dy[S_Z2 * n + k] = (s5 - y[S_Z2 * n + k]) * rate
-    dy[S_Z3 * n + k] = (s6 - y[S_Z3 * n + k]) * rate
-    dy[S_Z4 * n + k] = (s7 - y[S_Z4 * n + k]) * rate
 
 
 @njit(**JIT_INLINE)
@@ -326,8 +206,8 @@ def _control_lane(phase, y, p, meas, u, k, n, ext, per_axis):
     y_p = y[S_PH * n + k]
     v_y = y[S_VYC * n + k]
     v_p = y[S_VPH * n + k]
-    # (not through _sensor_displacements, which has no integrals and rates)
-    m0, m1, m2, m3, d, d_int, d_rate = _injection(phase, p, k, n)
+    # (not through sensor_displacements, which has no integrals and rates)
+    m0, m1, m2, m3, d, d_int, d_rate = injection(phase, p, k, n)
     s0, s1, s2, s3 = lever_displacements(w_x, w_y, w_t, w_p, a, b)
     s0 += m0 * d_int
     s1 += m1 * d_int
@@ -348,7 +228,7 @@ def _control_lane(phase, y, p, meas, u, k, n, ext, per_axis):
     s14 = y[S_I3 * n + k]
     s15 = y[S_I4 * n + k]
     s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15 = when(
-        ext, (s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15), _extension_control,
+        ext, (s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15), extension_control,
         y, p, k, n, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15)
     either(per_axis, _per_axis_product, _full_product, p, u, k, n, s0, s1, s2, s3, s4, s5,
            s6, s7, s8, s9, s10, s11, s12, s13, s14, s15)
@@ -390,7 +270,7 @@ def _rhs_lane(phase, y, u, p, meas, dy, k, n, ext, bending):
     u1 = u[n + k]
     u2 = u[2 * n + k]
     u3 = u[3 * n + k]
-    exact, j1, j2, j3, j4 = when(ext, (0.0, 0.0, 0.0, 0.0, 0.0), _coil2_states, y, p, k, n)
+    exact, j1, j2, j3, j4 = when(ext, (0.0, 0.0, 0.0, 0.0, 0.0), coil2_states, y, p, k, n)
     xA, xB, yA, yB = lever_displacements(xc, yc, th, ph, a, b)
     vxA, vxB, vyA, vyB = lever_displacements(vxc, vyc, vth, vph, a, b)
     # the bearings' air gaps include the bending
@@ -445,7 +325,7 @@ def _rhs_lane(phase, y, u, p, meas, dy, k, n, ext, bending):
     dy[S_I2 * n + k] = diB
     dy[S_I3 * n + k] = di3
     dy[S_I4 * n + k] = di4
-    when(ext, None, _extension_rates, phase, y, p, meas, dy, k, n, dj1, dj2, dj3, dj4)
+    when(ext, None, extension_rates, phase, y, p, meas, dy, k, n, dj1, dj2, dj3, dj4)
     # (the bending's own rows follow in bending_rates, see there)
     when(bending, None, bending_scratch, dy, k, n, fA, fB, gA, gB, hold_x, hold_y)
 
