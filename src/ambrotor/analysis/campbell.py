@@ -1,34 +1,9 @@
 """Campbell diagram: the linearised closed-loop rotor's modes against the spin speed.
 
 At each speed the closed-loop matrix of the compiled model (:func:`ambrotor.model.linear.
-closed_loop_matrix`, centred equilibrium) is split into its whirling modes.
-
-Complex coordinates and whirl
------------------------------
-The rotor spins about +z; x and y are the two radial axes, theta = dx/dz and phi = dy/dz.
-A mode's motion of one bearing is x(t) = Re(X e^(lambda t)), y(t) = Re(Y e^(lambda t)) with
-lambda = sigma + j*omega_d. The complex position z = x + j*y is
-
-    z(t) = 1/2 (X + jY) e^(lambda t) + 1/2 (conj(X) + j conj(Y)) e^(conj(lambda) t),
-
-a circle turning as e^(+j omega_d t) (counter-clockwise seen from +z: the sense of the spin,
-*forward* whirl when omega_d > 0) plus one turning the other way. The forward and backward
-contents of a mode are therefore |X + jY|^2 and |X - jY|^2 for omega_d > 0 (swapped for
-omega_d < 0); :func:`whirl_index` sums them over both bearings and returns
-(forward - backward) / (forward + backward), +1 for a pure forward circle, -1 backward.
-
-The model is isotropic (the same electromagnet, sensor and gains on x and y; gyroscopic
-coupling J_r theta'' = M_theta - J_a w phi', J_r phi'' = M_phi + J_a w theta'), so its
-matrix commutes with a 90-degree turn about z and the 16 real states reduce to 8 complex
-ones z_k = x_k + j y_k (xc + j yc, theta + j phi, their integrals and rates, and the
-current pairs i1 + j i3, i2 + j i4): dz/dt = A_c z with A_c = A_xx + j A_yx. Each of the 8
-eigenvalues of A_c is one mode; its eigenvector, written back in real coordinates as
-(X, Y) = (c, -j c), is a pure circle, so the whirl is the sign of Im(lambda) (index +-1):
-the real system's 16 eigenvalues are those of A_c and their conjugates. With the spin
-removed A_c is real and every oscillating mode appears as a forward/backward pair of equal
-frequency (the x and y planes' identical pairs); with spin the gyroscopic moment splits
-the conical pair. A free rigid rotor (no bearing forces) keeps a precession at 0 and a
-forward nutation at J_a w / J_r.
+closed_loop_matrix`, centred equilibrium) is split into its whirling modes
+(:mod:`ambrotor.analysis.whirl`: complex coordinates, whirl index and mode shape, the
+derivation in its docstring); the figure is drawn by :mod:`ambrotor.analysis.campbell_plot`.
 
 Modes are tracked from speed to speed by matching eigenvectors (modal assurance
 criterion) and eigenvalues (:func:`scipy.optimize.linear_sum_assignment`).
@@ -44,32 +19,22 @@ import numpy as np
 from ..cases.scenarios import Scenario
 from ..config.errors import ConfigError
 from ..config.review import STANDSTILL_MAX_SPEED_RPM
-from ..model.kinematics import lever_displacements
-from ..model.layout import (
-    N_STATES,
-    P_A,
-    P_B,
-    P_NMODES,
-    P_OMEGA,
-    S_I1,
-    S_I2,
-    S_I3,
-    S_I4,
-    S_PH,
-    S_TH,
-    S_VPH,
-    S_VTH,
-    S_VXC,
-    S_VYC,
-    S_WPH,
-    S_WTH,
-    S_WXC,
-    S_WYC,
-    S_XC,
-    S_YC,
-)
+from ..model.layout import P_A, P_B, P_NMODES, P_OMEGA
 from ..model.linear import closed_loop_matrix
 from ..sim.pack import pack_run
+from .campbell_plot import plot_campbell
+
+# the modes of one matrix (X_ROWS, Y_ROWS and plane_rows stay importable from here)
+from .whirl import X_ROWS as X_ROWS
+from .whirl import Y_ROWS as Y_ROWS
+from .whirl import (
+    complex_coordinates,
+    modal_analysis,
+    mode_shape,
+    whirl_index,
+    whirl_label,
+)
+from .whirl import plane_rows as plane_rows
 
 __all__ = [
     "CampbellResult", "campbell", "campbell_from_matrices", "complex_coordinates",
@@ -87,161 +52,6 @@ SPEED_MARGIN = 1.2
 """The diagram covers 0 .. SPEED_MARGIN x the maximum operating speed."""
 DEFAULT_POINTS = 121
 
-# x-plane and y-plane rows paired by the 90-degree turn about z: (xc, yc), (theta, phi),
-# their integrals and rates, and the currents of the same bearing (A: i1, i3; B: i2, i4).
-X_ROWS = (S_WXC, S_XC, S_VXC, S_WTH, S_TH, S_VTH, S_I1, S_I2)
-Y_ROWS = (S_WYC, S_YC, S_VYC, S_WPH, S_PH, S_VPH, S_I3, S_I4)
-_C_XC = X_ROWS.index(S_XC)   # rows of the complex coordinates
-_C_TH = X_ROWS.index(S_TH)
-
-
-def plane_rows(n_states: int, n_bending: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """The x-plane and y-plane rows of a closed-loop matrix over ``n_states`` states:
-    :data:`X_ROWS`, :data:`Y_ROWS`, then, for each group of four extension states (coil-2
-    currents, filter states: axes xA, xB, yA, yB, see linear.closed_loop_matrix), the
-    x axes paired with the y axes of the same bearing; last, for a flexible rotor with
-    ``n_bending`` modes per plane, its modal coordinates and rates (eta_x with eta_y)."""
-    x, y = list(X_ROWS), list(Y_ROWS)
-    flex = n_states - 4 * n_bending
-    for g in range(N_STATES, flex, 4):
-        x += [g, g + 1]
-        y += [g + 2, g + 3]
-    for first in (flex, flex + 2 * n_bending):
-        x += list(range(first, first + n_bending))
-        y += list(range(first + n_bending, first + 2 * n_bending))
-    return np.array(x), np.array(y)
-
-_ISOTROPY_TOL = 1e-6      # relative anisotropy accepted as round-off of the Jacobian
-_REAL_TOL = 1e-7          # |Im| / |lambda| below this: a non-oscillating mode
-
-
-def whirl_index(vector, eigenvalue, a: float, b: float) -> float:
-    """Forward/backward content of one mode from the x/y components of its mode shape.
-
-    Parameters
-    ----------
-    vector : array_like, shape (16,)
-        Complex eigenvector in the real state coordinates (eq. 24 order).
-    eigenvalue : complex
-        Its eigenvalue lambda, 1/s.
-    a, b : float
-        Distances of bearings A (at +z) and B (at -z) from the centre of mass, m.
-
-    Returns
-    -------
-    float
-        (F - B) / (F + B) in [-1, 1], F and B the squared amplitudes of the circles turning
-        with and against the spin at the bearings (module docstring); 0 for a
-        non-oscillating mode (Im lambda = 0) or a planar one.
-    """
-    v = np.asarray(vector, dtype=complex)
-    omega_d = float(np.imag(eigenvalue))
-    if abs(omega_d) <= _REAL_TOL * max(abs(eigenvalue), 1e-300):
-        return 0.0
-    forward = backward = 0.0
-    xa, xb, ya, yb = lever_displacements.py_func(v[S_XC], v[S_YC], v[S_TH], v[S_PH], a, b)
-    for X, Y in ((xa, ya), (xb, yb)):
-        forward += abs(X + 1j * Y) ** 2
-        backward += abs(X - 1j * Y) ** 2
-    total = forward + backward
-    if total == 0.0:
-        return 0.0
-    return math.copysign(1.0, omega_d) * (forward - backward) / total
-
-
-def complex_coordinates(A: np.ndarray, n_bending: int = 0) -> tuple[np.ndarray, float]:
-    """The m/2 x m/2 complex matrix of an isotropic m-state rotor (module docstring).
-
-    Parameters
-    ----------
-    A : ndarray, shape (m, m)
-        Real closed-loop matrix, 1/s (and unit ratios of the states): m = 16, or 20/24
-        with extension states (:func:`plane_rows`).
-
-    Returns
-    -------
-    A_c : ndarray, shape (m/2, m/2), complex
-        A_xx + j A_yx in the coordinates x_k + j y_k of :data:`X_ROWS`, :data:`Y_ROWS`.
-    anisotropy : float
-        Largest |A_yy - A_xx| and |A_xy + A_yx| entry relative to the entry's size: 0 for
-        an isotropic rotor.
-
-    Raises
-    ------
-    ValueError
-        If the matrix is not isotropic (the x and y planes differ beyond round-off).
-    """
-    A = np.asarray(A, dtype=float)
-    ix, iy = plane_rows(A.shape[0], n_bending)
-    Axx, Axy = A[np.ix_(ix, ix)], A[np.ix_(ix, iy)]
-    Ayx, Ayy = A[np.ix_(iy, ix)], A[np.ix_(iy, iy)]
-    # entry by entry, relative to the entry's own size (a 1 % stiffer x axis must show even
-    # though the current-loop entries dwarf the mechanical ones); entries below 1e-9 of the
-    # largest count as zero
-    floor = 1e-9 * max(np.abs(A).max(), 1e-300)
-    scale_d = np.maximum(np.maximum(np.abs(Axx), np.abs(Ayy)), floor)
-    scale_o = np.maximum(np.maximum(np.abs(Axy), np.abs(Ayx)), floor)
-    anisotropy = max(float(np.max(np.abs(Ayy - Axx) / scale_d)),
-                     float(np.max(np.abs(Axy + Ayx) / scale_o)))
-    if anisotropy > _ISOTROPY_TOL:
-        raise ValueError(f"the rotor's linear model is not isotropic (relative anisotropy "
-                         f"{anisotropy:.3g}); whirl by complex coordinates needs identical "
-                         f"x and y axes")
-    # the isotropic part (averaging removes the finite-difference noise of the Jacobian)
-    A_c = 0.5 * (Axx + Ayy) + 0.5j * (Ayx - Axy)
-    return A_c, float(anisotropy)
-
-
-def _to_real(c: np.ndarray, n_bending: int = 0) -> np.ndarray:
-    """Complex-coordinate vectors (m/2, k) as m-state vectors (X, Y) = (c, -j c)."""
-    ix, iy = plane_rows(2 * c.shape[0], n_bending)
-    v = np.zeros((2 * c.shape[0],) + c.shape[1:], dtype=complex)
-    v[ix] = c
-    v[iy] = -1j * c
-    return v
-
-
-def modal_analysis(A: np.ndarray, a: float, b: float, n_bending: int = 0):
-    """Modes of one isotropic closed-loop matrix.
-
-    Parameters
-    ----------
-    A : ndarray, shape (16, 16)
-    a, b : float
-        Bearing distances from the centre of mass, m (for the whirl index and the shape).
-
-    Returns
-    -------
-    eigenvalues : ndarray, shape (8,), complex
-        One eigenvalue per mode, 1/s; Im > 0 forward whirl, Im < 0 backward.
-    vectors : ndarray, shape (8, 8), complex
-        Unit eigenvectors in the complex coordinates (columns).
-    index : ndarray, shape (8,)
-        :func:`whirl_index` of each mode, computed on its 16-state eigenvector.
-    """
-    A_c, _ = complex_coordinates(A, n_bending)
-    lam, vec = np.linalg.eig(A_c)
-    vec = vec / np.linalg.norm(vec, axis=0)
-    real = _to_real(vec, n_bending)
-    index = np.array([whirl_index(real[:, k], lam[k], a, b) for k in range(lam.size)])
-    return lam, vec, index
-
-
-def mode_shape(vec: np.ndarray, a: float, b: float, bending=None) -> str:
-    """``cylindrical`` when both bearings move in phase, ``conical`` in opposition;
-    ``bending`` when a flexible rotor's mode has more kinetic energy in its bending
-    coordinates than in the rigid-body motion (``bending``: (modes, mass, J_r))."""
-    if bending is not None and bending[0] > 0:
-        nb, mass, jr = bending
-        first = vec.shape[0] - 2 * nb  # the modal coordinates, then their rates
-        flexible = float(np.sum(np.abs(vec[first:first + nb]) ** 2))
-        rigid = mass * abs(vec[_C_XC]) ** 2 + jr * abs(vec[_C_TH]) ** 2
-        if flexible > rigid:
-            return "bending"
-    # a complex coordinate x + jy moves by the lever law of one plane: the x plane's
-    xa, xb, _, _ = lever_displacements.py_func(vec[_C_XC], 0.0, vec[_C_TH], 0.0, a, b)
-    return "cylindrical" if abs(xa + xb) >= abs(xa - xb) else "conical"
-
 
 def _match(lam0, vec0, lam1, vec1) -> np.ndarray:
     """Order of the modes (lam1, vec1) that continues (lam0, vec0)."""
@@ -252,14 +62,6 @@ def _match(lam0, vec0, lam1, vec1) -> np.ndarray:
         np.abs(lam0)[:, None] + np.abs(lam1)[None, :] + 1e-300)
     _, cols = linear_sum_assignment((1.0 - mac) + dist)
     return cols
-
-
-def whirl_label(lam: complex) -> str:
-    """``forward`` (Im > 0), ``backward`` (Im < 0) or ``none`` (non-oscillating) for one
-    eigenvalue of the complex-coordinate analysis."""
-    if abs(lam.imag) <= _REAL_TOL * max(abs(lam), 1e-300):
-        return "none"
-    return "forward" if lam.imag > 0 else "backward"
 
 
 @dataclass
@@ -524,59 +326,6 @@ def campbell(config, *, max_speed_rpm: float | None = None,
                                   bending=(nb, config.rotor.mass, config.rotor.radial_inertia)
                                   if nb else None)
 
-
-def plot_campbell(result: CampbellResult):
-    """Campbell diagram and damping ratio vs speed (see :meth:`CampbellResult.plot`)."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(10, 7.5), layout="constrained")
-    ax_f, ax_z = fig.subplots(2, 1, sharex=True, height_ratios=[3, 2])
-    s = result.speed_rpm
-    f = result.frequency_hz
-    z = result.damping_ratio
-    whirl = result.whirl
-    colors = {"cylindrical": "tab:blue", "conical": "tab:orange"}
-    # a flexible rotor's bending modes: one colour per mode (its name in the legend)
-    bending_colors = iter(["tab:green", "tab:red", "tab:purple", "tab:brown", "tab:pink",
-                           "tab:olive", "tab:cyan", "tab:gray"] * 4)
-    seen = set()
-    for k, name in enumerate(result.names):
-        bending = result.shapes[k] == "bending"
-        c = next(bending_colors) if bending else colors[result.shapes[k]]
-        group = name if bending else result.shapes[k]
-        for style, kind in (("-", "forward"), ("--", "backward")):
-            data = np.where(whirl[:, k] == kind, f[:, k], np.nan)
-            if np.all(np.isnan(data)):
-                continue
-            key = (group, kind)
-            ax_f.plot(s, data, style, color=c, lw=1.6,
-                      label=None if key in seen else f"{group}, {kind}")
-            seen.add(key)
-        style = {"forward": "-", "backward": "--"}.get(whirl[len(s) // 2, k], ":")
-        ax_z.plot(s, z[:, k], style, color=c, lw=1.2)
-    fmax = float(np.nanmax(f)) if np.any(f > 0) else 1.0
-    ax_f.plot(s, s / 60.0, "k-.", lw=1, label="1x synchronous")
-    for crit in result.critical:
-        ax_f.plot(crit["speed_rpm"], crit["frequency_hz"], "kx", ms=7)
-    ax_f.set_ylim(0.0, 1.25 * fmax)
-    ax_f.set_ylabel("damped natural frequency [Hz]")
-    ax_f.set_title(f"Campbell diagram - {result.label}" if result.label else "Campbell diagram")
-    ax_f.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    ax_f.grid(True, alpha=0.3)
-    for x, txt in ((result.max_speed_rpm, "max. speed"),):
-        ax_f.axvline(x, color="grey", lw=0.8, ls=":")
-        ax_f.annotate(txt, (x, 1.2 * fmax), fontsize=8, ha="right", va="top", rotation=90)
-    if result.instability_speed_rpm is not None:
-        for ax in (ax_f, ax_z):
-            ax.axvspan(result.instability_speed_rpm, s[-1], color="red", alpha=0.08)
-        ax_z.annotate(f"unstable from {result.instability_speed_rpm:.0f} rpm",
-                      (result.instability_speed_rpm, 0.0), fontsize=8, color="red")
-    ax_z.axhline(0.0, color="k", lw=0.8)
-    ax_z.set_ylabel("damping ratio [-]")
-    ax_z.set_title("damping ratio (dotted: non-oscillating modes, zero frequency)", fontsize=9)
-    ax_z.set_xlabel("spin speed [rpm]")
-    ax_z.grid(True, alpha=0.3)
-    return fig
 
 
 def summary_rows(result: CampbellResult, speeds_rpm) -> list[dict]:

@@ -4,7 +4,7 @@ modes of the linearised machine at one speed, with the mode shapes.
 The free-free frequencies are those the modal reduction keeps (``shaft.modes`` per plane,
 non-rotating, no bearing); the closed-loop modes are the eigenvalues of the linearised
 rotor with its bearings, coils and controller at the given speed, each classified by the
-complex-coordinate analysis of :mod:`ambrotor.analysis.campbell` (whirl from the sign of
+complex-coordinate analysis of :mod:`ambrotor.analysis.whirl` (whirl from the sign of
 its frequency, shape from where its kinetic energy lies).
 """
 
@@ -21,7 +21,7 @@ from ..model.flexible import modal_model
 from ..model.layout import P_A, P_B, P_NMODES, P_OMEGA
 from ..model.linear import closed_loop_matrix
 from ..sim.pack import pack_run
-from .campbell import modal_analysis, mode_shape, whirl_label
+from .whirl import modal_analysis, mode_shape, whirl_label
 
 __all__ = ["ModesResult", "modes"]
 
