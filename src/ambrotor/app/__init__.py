@@ -17,7 +17,13 @@ Modules (each importing only the top-level ``ambrotor`` API):
 - :mod:`.state`: the configuration built from the widget values, validated by
   ``ambrotor.parse_config`` (a bad value gives the CLI's one-line error);
 - :mod:`.compute`: the analyses of one configuration, pure functions returning data;
-- :mod:`.page`: the Panel layout and its callbacks;
+- :mod:`.controls`: the widgets, their ranges and units, read back as the values of
+  :mod:`.state`;
+- :mod:`.figures`: the Bokeh figures and the data each update sends them;
+- :mod:`.tables`: the HTML tables (indices, load capacity, design review) and their
+  style sheet;
+- :mod:`.page`: the Panel layout and its callbacks (the page is built on
+  :mod:`.controls` and :mod:`.figures`);
 - :mod:`.worker`: the process that computes the slow analyses.
 
 This subpackage is imported only by the ``app`` command (``import ambrotor`` stays light);
