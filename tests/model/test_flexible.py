@@ -435,3 +435,34 @@ def test_disk_unbalance_drives_the_rotor_and_its_modes(l75):
     flex_orbit = amb.simulate(stiff, "fig11_unbalance", duration=0.3).indices.orbit_amplitude
     rigid_orbit = amb.simulate(rigid, "fig11_unbalance", duration=0.3).indices.orbit_amplitude
     assert flex_orbit == pytest.approx(rigid_orbit, rel=1e-3)
+
+
+def test_a_block_without_the_extension_rows_in_use_skips_them_to_the_same_derivative(flex):
+    """A flexible block whose runs use neither the exact coil model nor a derivative
+    filter skips the extension rows in its lanes (their rates are 0): its derivative
+    equals the full lane's, which it gets in a block with a run that uses them."""
+    from ambrotor.model.layout import S_EX, S_J1
+    from ambrotor.model.rotor import plant_rhs_phase
+
+    plain, y_plain, _ = (a.reshape(-1, 1) if a.ndim == 1 else a for a in
+                         amb.pack_run(flex, amb.Scenario("initial", "xc", 1e-5)))
+    exact = flex.replace(model={"coils": "exact"})
+    p_exact, y_exact, _ = (a.reshape(-1, 1) if a.ndim == 1 else a for a in
+                           amb.pack_run(exact, amb.Scenario("initial", "xc", 1e-5)))
+    assert y_plain.shape == y_exact.shape  # both have the flexible rows
+    rng = np.random.default_rng(7)
+    y = y_plain + 1e-6 * rng.standard_normal(y_plain.shape) * (np.abs(y_plain) > 0)
+    y[S_EX:, 0] = 1e-7 * rng.standard_normal(y.shape[0] - S_EX)  # bent, moving
+    phase = np.array([[math.cos(0.3)], [math.sin(0.3)], [1.0], [0.0]])
+    u = np.array([[0.5], [-0.2], [0.1], [0.3]])
+    alone = np.full((y.shape[0], 1), np.nan)  # every row must be written
+    plant_rhs_phase(phase, np.ascontiguousarray(y), u, np.ascontiguousarray(plain), alone)
+    both_y = np.ascontiguousarray(np.hstack([y, y_exact]))
+    both_p = np.ascontiguousarray(np.hstack([plain, p_exact]))
+    both = np.full((y.shape[0], 2), np.nan)
+    plant_rhs_phase(np.tile(phase, (1, 2)), both_y, np.tile(u, (1, 2)), both_p, both)
+    np.testing.assert_allclose(alone[:, 0], both[:, 0], rtol=1e-12,
+                               atol=1e-12 * np.max(np.abs(both[:, 0])))
+    assert np.all(alone[S_J1:S_EX, 0] == 0.0)
+    assert np.any(both[S_J1:S_J1 + 4, 1] != 0.0)  # the exact coils' run: its coil-2 rates
+    assert np.any(alone[S_EX:, 0] != 0.0)

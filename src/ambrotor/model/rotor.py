@@ -59,7 +59,9 @@ from .layout import (
     P_A,
     P_ANTIWINDUP,
     P_B,
+    P_COIL_EXACT,
     P_COUPLE,
+    P_DERIV_RATE,
     P_ECC,
     P_FLEX_A,
     P_FLEX_B,
@@ -94,6 +96,7 @@ from .layout import (
     S_I2,
     S_I3,
     S_I4,
+    S_J1,
     S_PH,
     S_TH,
     S_VEX,
@@ -399,10 +402,30 @@ def _has_bending_rows(y, n):
 @njit(**JIT_INLINE)
 def _plant_rhs_bending(phase, y, u, p, meas, dy, n):
     """:func:`plant_rhs_flat` of a flexible rotor's block: the lanes, then the bending rows
-    (:func:`~ambrotor.model.bending.bending_rates`)."""
-    for k in range(n):
-        _rhs_lane(phase, y, u, p, meas, dy, k, n, True, True)
+    (:func:`~ambrotor.model.bending.bending_rates`). A flexible rotor's rows always include
+    the extension rows; where no run of the block uses them (no exact coil model, no
+    derivative filter) the lanes skip them, and their rates are 0, as the extension's
+    blend would give."""
+    if _uses_extension(p, n):
+        for k in range(n):
+            _rhs_lane(phase, y, u, p, meas, dy, k, n, True, True)
+    else:
+        for k in range(n):
+            _rhs_lane(phase, y, u, p, meas, dy, k, n, False, True)
+        for row in range(S_J1, S_EX):  # the coil-2 currents' and filters' rows: held
+            for k in range(n):
+                dy[row * n + k] = 0.0
     bending_rates(phase, y, p, dy, n)
+
+
+@njit(**JIT_INLINE)
+def _uses_extension(p, n):
+    """Whether a run of the block of ``n`` uses the extension rows (the exact coil model or
+    a derivative filter)."""
+    used = False
+    for k in range(n):
+        used = used or p[P_COIL_EXACT * n + k] != 0.0 or p[P_DERIV_RATE * n + k] > 0.0
+    return used
 
 
 @njit(**JIT_INLINE)
