@@ -45,14 +45,21 @@ from .layout import (
     S_WYC,
 )
 
-__all__ = ["bending_at", "bending_rates", "bending_scratch", "kept_modes", "n_bending",
+__all__ = ["bending_at", "bending_rates", "bending_scratch", "holds_bending", "kept_modes",
+           "n_bending",
            "modal_propagators", "N_PROPAGATOR", "PROPAGATOR_SIZE"]
+
+
+@njit(**JIT_INLINE)
+def holds_bending(rows):
+    """Whether a run's ``rows`` state rows hold a flexible rotor's bending modes."""
+    return rows > S_EX
 
 
 @njit(**JIT_INLINE)
 def n_bending(p, k, n, rows):
     """Bending modes per plane of run ``k``, 0 unless the state has the flexible rows."""
-    if rows <= S_EX:
+    if not holds_bending(rows):
         return 0
     return int(p[P_NMODES * n + k])
 

@@ -6,7 +6,7 @@ of them and of a flexible rotor's bending. Flattened blocks of ``n`` runs, as in
 
 from __future__ import annotations
 
-from .bending import bending_at
+from .bending import bending_at, holds_bending
 from .jit import JIT_INLINE, njit
 from .layout import (
     P_COIL_EXACT,
@@ -56,7 +56,7 @@ def extension_control(y, p, k, n, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s1
     """Controller signals s4..s15 of run ``k`` with the extension rows: what the sensors
     read of a flexible rotor's bending (the integrals hold it already), then
     :func:`extension_signals`."""
-    if y.shape[0] // n > S_EX:
+    if holds_bending(y.shape[0] // n):
         bxa, bxb, bya, byb = bending_at(y, p, k, n, P_FLEX_SA, P_FLEX_SB, 0)
         s4 += bxa
         s5 += bxb

@@ -50,7 +50,7 @@ import math
 
 import numpy as np
 
-from .bending import bending_at, bending_rates, bending_scratch, n_bending
+from .bending import bending_at, bending_rates, bending_scratch, holds_bending, n_bending
 from .extension import coil2_states, extension_control, extension_rates
 from .jit import JIT, JIT_INLINE, either, layout_entries, njit, when
 from .kinematics import lever_displacements
@@ -386,17 +386,11 @@ def plant_rhs_flat(phase, y, u, p, meas, dy, n, ext):
     trigonometric functions at every stage). ``meas`` (4*n): the sensors' measurement
     errors (m), read by the derivative filters; ``ext``: as :func:`control_voltages_flat`.
     """
-    if when(ext, False, _has_bending_rows, y, n):  # a flexible rotor
+    if when(ext, False, holds_bending, y.shape[0] // n):  # a flexible rotor
         when(ext, None, _plant_rhs_bending, phase, y, u, p, meas, dy, n)
     else:
         for k in range(n):
             _rhs_lane(phase, y, u, p, meas, dy, k, n, ext, False)
-
-
-@njit(**JIT_INLINE)
-def _has_bending_rows(y, n):
-    """Whether the rows of a block of ``n`` runs hold a flexible rotor's bending modes."""
-    return y.shape[0] // n > S_EX
 
 
 @njit(**JIT_INLINE)

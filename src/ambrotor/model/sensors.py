@@ -6,7 +6,7 @@ sensitivity measurement). Flattened blocks of ``n`` runs, as in :mod:`ambrotor.m
 
 from __future__ import annotations
 
-from .bending import bending_at
+from .bending import bending_at, holds_bending
 from .jit import JIT_INLINE, njit
 from .kinematics import lever_displacements
 from .layout import (
@@ -18,7 +18,6 @@ from .layout import (
     P_INJ_OMEGA,
     P_SENSOR_A,
     P_SENSOR_B,
-    S_EX,
     S_PH,
     S_TH,
     S_XC,
@@ -58,7 +57,7 @@ def sensor_displacements(phase, y, p, meas, k, n):
     y_p = y[S_PH * n + k]
     m0, m1, m2, m3, d, _, _ = injection(phase, p, k, n)
     xA, xB, yA, yB = lever_displacements(x_c, y_c, x_t, y_p, a, b)
-    if y.shape[0] // n > S_EX:  # a flexible rotor: the bending at the sensors
+    if holds_bending(y.shape[0] // n):  # a flexible rotor: the bending at the sensors
         bxa, bxb, bya, byb = bending_at(y, p, k, n, P_FLEX_SA, P_FLEX_SB, 0)
         xA += bxa
         xB += bxb

@@ -20,7 +20,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model.bending import N_PROPAGATOR, PROPAGATOR_SIZE, kept_modes, modal_propagators
+from ..model.bending import (
+    N_PROPAGATOR,
+    PROPAGATOR_SIZE,
+    holds_bending,
+    kept_modes,
+    modal_propagators,
+)
 from ..model.jit import JIT, JIT_INLINE, JIT_KERNEL, layout_entries, njit, when
 from ..model.layout import (
     NB_MAX,
@@ -72,7 +78,7 @@ def _rk4_step(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp
     ns = size // n
     # the rows hold bending modes (exponential integrator); the bending passes go through
     # model.jit.when, so that the kernels without the extension rows do not compile them
-    bending = when(ext, False, _has_bending, ns)
+    bending = when(ext, False, holds_bending, ns)
     nb = when(ext, 0, kept_modes, p, n)
     rows = S_EX * n if bending else size  # the rows of classical RK4
     ph1 = ph[:4 * n]
@@ -229,12 +235,6 @@ def _modal_update(y, kst, incr, lin, frozen, n, nb):
 
 
 @njit(**JIT_INLINE)
-def _has_bending(ns):
-    """Whether a run's ``ns`` rows hold a flexible rotor's bending modes."""
-    return ns > S_EX
-
-
-@njit(**JIT_INLINE)
 def _modal_stage_if(bending, stage, y, kst, ytmp, incr, lin, n, nb):
     if bending:
         _modal_stage(stage, y, kst, ytmp, incr, lin, n, nb)
@@ -271,7 +271,7 @@ RK4_WEIGHT = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
 @njit(**JIT_INLINE)
 def _propagators_if_bending(p, h, lin, ns, n):
     """The bending modes' propagators over a step ``h`` where the ``ns`` rows hold them."""
-    if ns > S_EX:
+    if holds_bending(ns):
         modal_propagators(p, h, lin, n)
 
 
@@ -432,7 +432,7 @@ def rk4_work(n, ns):
         incr[j] = 0.0
         ytmp[j] = 0.0
     return (kst, incr, ytmp, e(4 * n), e(4 * n), e(4 * n), e(12 * n), e(4 * n),
-            e(4 * n), e(n), e(MODAL_WORK * n if ns > S_EX else 1))
+            e(4 * n), e(n), e(MODAL_WORK * n if holds_bending(ns) else 1))
 
 
 @njit(**JIT_KERNEL)
