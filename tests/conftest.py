@@ -280,3 +280,17 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if SLOW_FIXTURES & set(getattr(item, "fixturenames", ())):
             item.add_marker(pytest.mark.slow)
+
+
+def assert_review_rows(rows, expected):
+    """Review rows (dicts with ``key``, ``value``, ``limit``, ``passed``) are ``expected``
+    (``ambrotor.review(...).to_list()`` or ``results.json``'s ``review``): the same criteria
+    in the same order, values and limits to 1e-9, the same verdicts."""
+    assert [r["key"] for r in rows] == [e["key"] for e in expected]
+    for r, e in zip(rows, expected):
+        for field in ("value", "limit"):
+            if e[field] is None:
+                assert r[field] is None, (e["key"], field)
+            else:
+                assert r[field] == pytest.approx(e[field], rel=1e-9), (e["key"], field)
+        assert r["passed"] == e["passed"], e["key"]

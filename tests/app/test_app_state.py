@@ -8,6 +8,7 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import assert_review_rows
 
 import ambrotor as amb
 from ambrotor.app import compute, state
@@ -64,16 +65,10 @@ def test_response_indices_are_simulate_s(l75):
 
 
 def assert_same_review(rows, expected):
-    """The page's review rows are ``expected`` (``ambrotor.review(...).to_list()``): the same
-    criteria in the same order, values and limits to 1e-9, the same verdicts."""
-    assert [r["key"] for r in rows] == [e["key"] for e in expected]
+    """The page's review rows are ``expected`` (``ambrotor.review(...).to_list()``):
+    :func:`conftest.assert_review_rows`, and the same criterion texts and units."""
+    assert_review_rows(rows, expected)
     for r, e in zip(rows, expected):
-        for field in ("value", "limit"):
-            if e[field] is None:
-                assert r[field] is None, (e["key"], field)
-            else:
-                assert r[field] == pytest.approx(e[field], rel=1e-9), (e["key"], field)
-        assert r["passed"] == e["passed"], e["key"]
         assert (r["criterion"], r["unit"]) == (e["criterion"], e["unit"])
 
 

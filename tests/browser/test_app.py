@@ -20,6 +20,7 @@ except ModuleNotFoundError:  # pragma: no cover
 from pathlib import Path
 
 import pytest
+from conftest import assert_review_rows
 
 import ambrotor as amb
 from ambrotor.app import state
@@ -76,16 +77,8 @@ def shown_review(page) -> list:
 
 def assert_review_matches(shown, expected):
     """The page's verdicts are ``expected`` (``results.json``'s ``review``, or
-    ``ambrotor.review(config).to_list()``): the same criteria, values and limits to 1e-9,
-    the same verdicts."""
-    assert [r["key"] for r in shown] == [e["key"] for e in expected]
-    for r, e in zip(shown, expected):
-        for field in ("value", "limit"):
-            if e[field] is None:
-                assert r[field] is None, (e["key"], field)
-            else:
-                assert r[field] == pytest.approx(e[field], rel=1e-9), (e["key"], field)
-        assert r["passed"] == e["passed"], e["key"]
+    ``ambrotor.review(config).to_list()``): :func:`conftest.assert_review_rows`."""
+    assert_review_rows(shown, expected)
 
 
 def index_changed(page, key, old):
