@@ -899,7 +899,25 @@ def check_transcriptions(cfg):
 # --------------------------------------------------------------------------------------
 # 3. start-up and compile time (subprocesses, one at a time)
 # --------------------------------------------------------------------------------------
+def _time_command(cmd, env, repeats=5):
+    """Wall times of ``repeats`` runs of ``cmd`` (after one untimed run), or a note why not."""
+    first = subprocess.run(cmd, capture_output=True, text=True, env=env)  # warms the caches
+    if first.returncode != 0:
+        tail = (first.stderr or first.stdout).strip().splitlines()[-1:] or [""]
+        return None, f"exit status {first.returncode}: {tail[0][:200]}", first.stdout
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        r = subprocess.run(cmd, capture_output=True, text=True, env=env)
+        times.append(time.perf_counter() - t0)
+        if r.returncode != 0:
+            return None, f"exit status {r.returncode} on a repeat", first.stdout
+    return times, None, first.stdout
+
+
 def bench_startup(log):
+    """``ambrotor simulate --json`` with a warm numba cache: in-process, then through
+    ``ambrotor daemon`` (started for this, in a folder of its own, and stopped after)."""
     la0 = load1()
     exe = shutil.which("ambrotor")
     out = {"command": "ambrotor simulate --json", "path": exe, "load_start": la0}
@@ -907,27 +925,33 @@ def bench_startup(log):
         out.update(startup_s=None, note="`ambrotor` is not on PATH")
         return out
     cmd = [exe, "simulate", "--json"]
-    first = subprocess.run(cmd, capture_output=True, text=True)  # warms numba's cache
-    if first.returncode != 0:
-        tail = (first.stderr or first.stdout).strip().splitlines()[-1:] or [""]
-        out.update(startup_s=None, note=f"exit status {first.returncode}: {tail[0][:200]}")
-        return out
-    try:
-        json.loads(first.stdout)
-        out["json_ok"] = True
-    except ValueError:
-        out["json_ok"] = False
-    times = []
-    for _ in range(5):
-        t0 = time.perf_counter()
-        r = subprocess.run(cmd, capture_output=True, text=True)
-        times.append(time.perf_counter() - t0)
-        if r.returncode != 0:
-            out.update(startup_s=None, note=f"exit status {r.returncode} on a repeat")
+    with tempfile.TemporaryDirectory() as folder:
+        env = dict(os.environ, AMBROTOR_RUNTIME_DIR=folder)
+        times, note, stdout = _time_command(cmd, dict(env, AMBROTOR_DAEMON="off"))
+        if times is None:
+            out.update(startup_s=None, note=note)
             return out
-    out.update(startup_s=float(np.median(times)), times_s=times, load_end=load1())
-    log(f"    ambrotor simulate --json: {out['startup_s']:.2f} s (median of 5)  "
-        f"[load {out['load_end']}]")
+        out.update(startup_s=float(np.median(times)), times_s=times)
+        log(f"    ambrotor simulate --json, in-process: {out['startup_s']:.2f} s (median of 5)")
+        started = subprocess.run([exe, "daemon", "start"], capture_output=True, text=True,
+                                 env=env)
+        try:
+            if started.returncode != 0:
+                out["daemon_note"] = started.stderr.strip()[:200]
+            else:
+                d_times, d_note, d_stdout = _time_command(cmd, env)
+                if d_times is None:
+                    out["daemon_note"] = d_note
+                else:
+                    out.update(startup_daemon_s=float(np.median(d_times)),
+                               times_daemon_s=d_times,
+                               daemon_same_json=json.loads(d_stdout) == json.loads(stdout))
+                    log(f"    the same through `ambrotor daemon`: "
+                        f"{out['startup_daemon_s']:.3f} s (median of 5), same JSON: "
+                        f"{out['daemon_same_json']}")
+        finally:
+            subprocess.run([exe, "daemon", "stop"], capture_output=True, env=env)
+    out["load_end"] = load1()
     return out
 
 
@@ -1220,6 +1244,7 @@ def main(argv=None):
     log("")
     log(f"start-up: ambrotor simulate --json {fmt(startup.get('startup_s'), ' s')}"
         + (f" ({startup.get('note')})" if startup.get("startup_s") is None else "")
+        + f", through the daemon {fmt(startup.get('startup_daemon_s'), ' s')}"
         + f"  [load {startup.get('load_end', startup.get('load_start'))}]")
     if compile_ is not None:
         for call in ("simulate", "batch"):
@@ -1274,6 +1299,7 @@ def main(argv=None):
                                    for k in ("numpy", "jax", "jax_naive")},
         "batch_runs_per_cpu_s": batch["rows"]["ours"]["runs_per_s_cpu"],
         "startup_s": startup.get("startup_s"),
+        "startup_daemon_s": startup.get("startup_daemon_s"),
         "compile_s": (compile_["simulate"]["cold"].get("first_call_s")
                       if compile_ is not None else None),
         "compile_batch_s": (compile_["batch"]["cold"].get("first_call_s")

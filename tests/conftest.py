@@ -8,8 +8,12 @@ from __future__ import annotations
 import contextlib
 import copy
 import io
+import json
 import math
+import os
+import subprocess
 import sys
+import tempfile
 from importlib import resources
 from pathlib import Path
 
@@ -22,6 +26,11 @@ else:  # pragma: no cover
     import tomli as tomllib
 
 from ambrotor import Scenario, dump_config, load_preset, pack_run
+
+# A daemon the developer started must not serve the tests' ``ambrotor`` subprocesses: they
+# look for daemons in an empty folder of their own (``daemon_env`` starts one there).
+os.environ["AMBROTOR_RUNTIME_DIR"] = tempfile.mkdtemp(prefix="ambrotor-test-daemons-")
+
 
 # The non-default machine of the test suite: a larger rotor whose gains are placed by
 # Ackermann's formula (Mp = 10 %, ts = 0.1 s) instead of Table 2's.
@@ -294,3 +303,30 @@ def assert_review_rows(rows, expected):
             else:
                 assert r[field] == pytest.approx(e[field], rel=1e-9), (e["key"], field)
         assert r["passed"] == e["passed"], e["key"]
+
+
+DAEMON_COMMAND = [sys.executable, "-m", "ambrotor.cli"]
+"""The ``ambrotor`` command as a subprocess (the installed script does the same)."""
+
+
+@pytest.fixture(scope="session")
+def daemon_env(tmp_path_factory):
+    """Environment whose ``ambrotor`` commands run in a daemon started for the session."""
+    folder = tmp_path_factory.mktemp("daemons")
+    folder.chmod(0o700)
+    env = {**os.environ, "AMBROTOR_RUNTIME_DIR": str(folder)}
+    proc = subprocess.run([*DAEMON_COMMAND, "daemon", "start", "--idle-minutes", "30"],
+                          env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    yield env
+    subprocess.run([*DAEMON_COMMAND, "daemon", "stop"], env=env, capture_output=True,
+                   timeout=60)
+
+
+def daemon_commands(env) -> int:
+    """How many commands the daemon of ``env`` has run (-1: none serves this installation)."""
+    proc = subprocess.run([*DAEMON_COMMAND, "daemon", "status", "--json"], env=env,
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    current = [w for w in json.loads(proc.stdout)["daemons"] if w["current"]]
+    return current[0]["commands"] if current else -1

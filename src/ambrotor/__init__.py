@@ -20,30 +20,23 @@ import-linter, ``[tool.importlinter]`` in pyproject.toml)::
 top-level API; ``structure`` (shaft elements, disks, modal reduction, ROSS files) is plain
 NumPy/SciPy under the configuration, which builds a flexible rotor's shaft from it.
 
-Configurations and errors are imported with the package; every other name is imported
-the first time it is used, so that ``import ambrotor`` (and ``ambrotor --help``) does not
-load numba, python-control or dask.
+Every name is imported the first time it is used, so that ``import ambrotor`` loads
+nothing but this module, ``import ambrotor.cli.daemon`` (the ``ambrotor`` script's first
+step, which hands a command to a running daemon) none of the library, and ``ambrotor
+--help`` not numba, python-control or dask.
 """
 
 from __future__ import annotations
 
 import importlib
 
-from .config import (
-    AmbrotorError,
-    ConfigError,
-    MachineConfig,
-    ScenarioError,
-    dump_config,
-    load_config,
-    load_preset,
-    parse_config,
-    preset_names,
-)
-
 __version__ = "0.1.0"
 
 _LAZY = {
+    # configuration
+    "AmbrotorError": "config", "ConfigError": "config", "MachineConfig": "config",
+    "ScenarioError": "config", "dump_config": "config", "load_config": "config",
+    "load_preset": "config", "parse_config": "config", "preset_names": "config",
     # control
     "ControllerDesign": "control", "design_controller": "control",
     "dominant_poles": "control", "alternative_designs": "control.design",

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import daemon_commands
 
 from ambrotor import Scenario, Solver, load_preset, stability_limit
 from ambrotor.sweep import (
@@ -353,15 +354,21 @@ def test_cli_control_option_selects_the_sampled_controller(tmp_path):
 # nothing lost: Ctrl-C, a killed client
 # ------------------------------------------------------------------------------------------
 
-def _slow_env(delay="0.3"):
-    return {**os.environ, TEST_DELAY_ENV: delay, "PYTHONWARNINGS": "ignore"}
+def _slow_env(delay="0.3", base=None):
+    return {**(os.environ if base is None else base), TEST_DELAY_ENV: delay,
+            "PYTHONWARNINGS": "ignore"}
 
 
-def test_ctrl_c_then_resume(tmp_path, small_file, reference):
+@pytest.mark.parametrize("where", ["in-process", "daemon"])
+def test_ctrl_c_then_resume(tmp_path, small_file, reference, where, request):
+    """Ctrl-C stops the sweep with its chunks kept, run here or handed to the ``ambrotor
+    daemon`` (the command the terminal signals passes the signal on)."""
     out = tmp_path / "o"
+    base = request.getfixturevalue("daemon_env") if where == "daemon" else None
+    before = daemon_commands(base) if base else None
     proc = subprocess.Popen(cli_command(small_file, "--out", out, "--no-progress"),
-                            env=_slow_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                            env=_slow_env(base=base), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
     try:
         wait_for(lambda: len(chunk_files(out)) >= 1 or proc.poll() is not None, 120,
                  "the first chunk file")
@@ -372,6 +379,8 @@ def test_ctrl_c_then_resume(tmp_path, small_file, reference):
     assert proc.returncode == 130, stderr
     assert "interrupted" in stderr and "--resume" in stderr
     assert 1 <= len(chunk_files(out)) < SMALL_CHUNKS
+    if base:
+        assert daemon_commands(base) == before + 1
     status, stdout, stderr = run_cli(["sweep", small_file, "--out", out, "--resume", "--json",
                                       "--no-figures"])
     assert status == 0, stderr

@@ -1,8 +1,6 @@
-"""``python -m ambrotor.cli``."""
+"""``python -m ambrotor.cli``: the same as the ``ambrotor`` script."""
 
-import sys
-
-from .app import main
+from . import run
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run()

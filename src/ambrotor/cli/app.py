@@ -9,11 +9,12 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import time
 import warnings
 
 import ambrotor as amb
 
-from . import analysis, sweep
+from . import analysis, daemon, sweep
 from .common import Parser, load_args_config, print_json
 
 COMMAND_MODULES = (sweep, analysis)
@@ -250,6 +251,50 @@ def _app_options(p):
     p.set_defaults(func=cmd_app)
 
 
+def cmd_daemon(args) -> int:
+    try:
+        if args.action == "start":
+            record = daemon.start(idle_minutes=args.idle_minutes)
+            state = "already running" if record["already_running"] else "started"
+            print(f"ambrotor daemon {state}: pid {record['pid']}, serving {record['package']}; "
+                  f"it stops after {record['idle_minutes']:g} min without a command")
+        elif args.action == "stop":
+            pids = daemon.stop(every=args.all)
+            print("stopped: " + (", ".join(f"pid {p}" for p in pids) if pids else "none"))
+        else:
+            state = daemon.status()
+            if args.json:
+                print_json(state)
+            elif not state["daemons"]:
+                print("no daemon running")
+            for w in [] if args.json else state["daemons"]:
+                which = ("serves this installation" if w["current"]
+                         else "serves other sources or settings")
+                started = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(w["started"]))
+                print(f"pid {w['pid']}: {which} ({w['package']}), {w['commands']} commands "
+                      f"run, started {started}")
+    except daemon.DaemonError as err:
+        print(f"ambrotor: error: {err}", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _daemon_options(p):
+    p.description = (
+        "A background process that has imported and initialised the library once: while it "
+        "runs, each ambrotor command is handed to it and starts in about a tenth of a second "
+        "instead of about a second. It serves the installation it was started from, and "
+        "stops after --idle-minutes without a command. AMBROTOR_DAEMON=off runs a command "
+        "in-process.")
+    p.add_argument("action", choices=["start", "stop", "status"])
+    p.add_argument("--idle-minutes", type=float, default=daemon.DEFAULT_IDLE_MINUTES,
+                   metavar="MIN", help="start: stop after this long without a command, min "
+                                       f"(default {daemon.DEFAULT_IDLE_MINUTES:g})")
+    p.add_argument("--all", action="store_true", help="stop: every daemon of this user")
+    p.add_argument("--json", action="store_true", help="status: print JSON")
+    p.set_defaults(func=cmd_daemon)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The command line's parser.
 
@@ -271,6 +316,8 @@ def build_parser() -> argparse.ArgumentParser:
                    populate=_report_options)
     sub.add_parser("app", help="the live design page (a local web app; extra 'app')",
                    populate=_app_options)
+    sub.add_parser("daemon", help="start, stop or list the resident daemon (faster start-up)",
+                   populate=_daemon_options)
     # commands living in their own modules: each module has register(sub, common)
     for module in COMMAND_MODULES:
         module.register(sub, _common)
