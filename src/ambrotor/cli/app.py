@@ -282,10 +282,10 @@ def cmd_daemon(args) -> int:
 def _daemon_options(p):
     p.description = (
         "A background process that has imported and initialised the library once: while it "
-        "runs, each ambrotor command is handed to it and starts in about a tenth of a second "
-        "instead of about a second. It serves the installation it was started from, and "
-        "stops after --idle-minutes without a command. AMBROTOR_DAEMON=off runs a command "
-        "in-process.")
+        "runs, each ambrotor command is handed to it and starts in about 0.1 s instead of "
+        "about 1.5 s, with the same output, files and exit status. It serves the "
+        "installation it was started from, and stops after --idle-minutes without a "
+        "command. AMBROTOR_DAEMON=off runs a command in-process.")
     p.add_argument("action", choices=["start", "stop", "status"])
     p.add_argument("--idle-minutes", type=float, default=daemon.DEFAULT_IDLE_MINUTES,
                    metavar="MIN", help="start: stop after this long without a command, min "
