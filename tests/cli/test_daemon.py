@@ -46,14 +46,23 @@ def test_simulate_json_is_the_same(daemon_env):
 
 
 def test_files_land_in_the_callers_directory(daemon_env, tmp_path):
-    for name, off in (("here", True), ("there", False)):
-        folder = tmp_path / name
-        folder.mkdir()
-        status, _, err = _run(["simulate", "--duration", "0.02", "--csv", "run.csv"],
-                              daemon_env, cwd=folder, off=off)
-        assert status == 0, err
-    assert (tmp_path / "there" / "run.csv").read_text() == \
-        (tmp_path / "here" / "run.csv").read_text()
+    """Relative paths are the caller's, and so is the umask (the sweep's output folder)."""
+    umask = os.umask(0o027)
+    try:
+        for name, off in (("here", True), ("there", False)):
+            folder = tmp_path / name
+            folder.mkdir()
+            status, _, err = _run(["simulate", "--duration", "0.02", "--csv", "run.csv"],
+                                  daemon_env, cwd=folder, off=off)
+            assert status == 0, err
+            status, _, err = _run(["sweep", "--grid", "amplitude=1e-4", "--out", "o",
+                                   "--json", "--no-figures"], daemon_env, cwd=folder, off=off)
+            assert status == 0, err
+    finally:
+        os.umask(umask)
+    here, there = tmp_path / "here", tmp_path / "there"
+    assert (there / "run.csv").read_text() == (here / "run.csv").read_text()
+    assert (there / "o").stat().st_mode & 0o777 == (here / "o").stat().st_mode & 0o777 == 0o750
 
 
 @pytest.mark.parametrize("args", [

@@ -135,8 +135,10 @@ def _paths(key: str, folder: Path) -> tuple[Path, Path, Path]:
 
 def _send_request(conn: socket.socket, argv: list[str]) -> None:
     streams = (sys.stdin, sys.stdout, sys.stderr)
+    umask = os.umask(0o077)
+    os.umask(umask)
     payload = json.dumps({
-        "argv": argv, "cwd": os.getcwd(), "env": dict(os.environ),
+        "argv": argv, "cwd": os.getcwd(), "env": dict(os.environ), "umask": umask,
         "encodings": [[getattr(s, "encoding", None), getattr(s, "errors", None)]
                       for s in streams],
     }).encode()
@@ -146,6 +148,9 @@ def _send_request(conn: socket.socket, argv: list[str]) -> None:
 
 def forward(argv: list[str]) -> int | None:
     """Run ``ambrotor ARGV`` in the running daemon of this installation, if there is one.
+
+    The daemon's copy gets this process's arguments, working directory, environment, umask
+    and standard streams.
 
     Returns
     -------
@@ -256,6 +261,7 @@ def _run_child(conn: socket.socket, request: dict, fds: list[int], run) -> None:
     signal.signal(signal.SIGINT, signal.default_int_handler)
     _adopt_streams(fds, request["encodings"])
     os.chdir(request["cwd"])
+    os.umask(request["umask"])
     os.environ.clear()
     os.environ.update(request["env"])
     sys.argv = ["ambrotor", *request["argv"]]
