@@ -271,8 +271,8 @@ def cmd_daemon(args) -> int:
                 which = ("serves this installation" if w["current"]
                          else "serves other sources or settings")
                 started = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(w["started"]))
-                print(f"pid {w['pid']}: {which} ({w['package']}), {w['commands']} commands "
-                      f"run, started {started}")
+                print(f"pid {w['pid']}: {which} ({w['package']}), started {started}, "
+                      f"commands run: {w['commands']}")
     except daemon.DaemonError as err:
         print(f"ambrotor: error: {err}", file=sys.stderr)
         return 2
