@@ -127,6 +127,22 @@ def test_start_status_stop(own_folder):
     assert (status, out) == (0, "stopped: none\n")
 
 
+def test_start_replaces_a_daemon_of_older_sources_or_settings(own_folder):
+    """A daemon whose fingerprint no longer matches can serve nothing: ``start`` replaces
+    it, ``stop`` stops it."""
+    folder, env = own_folder
+    assert _run(["daemon", "start"], env)[0] == 0
+    (old,) = _status(env)["daemons"]
+    other = {**env, "NUMBA_BOUNDSCHECK": "0"}  # another fingerprint, as after an edit
+    assert [d["current"] for d in _status(other)["daemons"]] == [False]
+    assert "serves other sources or settings" in _run(["daemon", "status"], other)[1]
+    status, out, err = _run(["daemon", "start"], other)
+    assert status == 0 and "daemon started" in out, err
+    (new,) = _status(other)["daemons"]
+    assert new["current"] and new["pid"] != old["pid"] and new["key"] != old["key"]
+    assert _run(["daemon", "stop"], env)[1] == f"stopped: pid {new['pid']}\n"
+
+
 def test_killed_daemon_falls_back_and_restarts(own_folder):
     folder, env = own_folder
     assert _run(["daemon", "start"], env)[0] == 0

@@ -404,6 +404,9 @@ def start(idle_minutes: float = DEFAULT_IDLE_MINUTES,
           timeout_s: float = START_TIMEOUT_S) -> dict:
     """Start the daemon of this installation (or find it running); returns its record.
 
+    Daemons of this installation started before its sources or settings changed, which
+    can serve no command any more, are stopped first.
+
     Raises
     ------
     DaemonError
@@ -418,6 +421,7 @@ def start(idle_minutes: float = DEFAULT_IDLE_MINUTES,
     for record in _records(folder):
         if record.get("key") == key:
             return dict(record, current=True, already_running=True)
+    _terminate([r for r in _records(folder) if _same_installation(r)], folder)
     sock_path, record_path, log_path = _paths(key, folder)
     for path in (sock_path, record_path):  # left by a daemon that was killed
         with contextlib.suppress(FileNotFoundError):
@@ -442,22 +446,32 @@ def start(idle_minutes: float = DEFAULT_IDLE_MINUTES,
                       + f" (log: {log_path})")
 
 
+def _same_installation(record: dict) -> bool:
+    """Whether a daemon was started from this package and interpreter (its sources or
+    ``NUMBA_*`` settings may since have changed: then it can serve no command here)."""
+    return record.get("package") == str(_PACKAGE) and record.get("python") == sys.executable
+
+
+def _terminate(records: list[dict], folder: Path) -> list[int]:
+    """SIGTERM these daemons and wait (up to 10 s) until they have removed their records."""
+    for record in records:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(int(record["pid"]), signal.SIGTERM)
+    paths = [_paths(record["key"], folder)[1] for record in records]
+    deadline = time.monotonic() + 10.0
+    while any(p.exists() for p in paths) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return [int(record["pid"]) for record in records]
+
+
 def stop(every: bool = False) -> list[int]:
-    """Stop the daemon of this installation (``every``: all of this user's); returns their pids."""
+    """Stop the daemons of this installation, the current one and any started before its
+    sources changed (``every``: all of this user's); returns their pids."""
     if not supported():
         raise DaemonError("daemons need a POSIX system (Unix sockets and fork)")
-    folder, key = runtime_dir(), fingerprint()
-    stopped, records = [], []
-    for record in _records(folder):
-        if every or record.get("key") == key:
-            with contextlib.suppress(ProcessLookupError):
-                os.kill(int(record["pid"]), signal.SIGTERM)
-            stopped.append(int(record["pid"]))
-            records.append(_paths(record["key"], folder)[1])
-    deadline = time.monotonic() + 10.0  # a stopped daemon removes its record, then exits
-    while any(p.exists() for p in records) and time.monotonic() < deadline:
-        time.sleep(0.02)
-    return stopped
+    folder = runtime_dir()
+    return _terminate([r for r in _records(folder) if every or _same_installation(r)],
+                      folder)
 
 
 if __name__ == "__main__":  # the daemon process, started by start()
