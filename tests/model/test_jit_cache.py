@@ -126,7 +126,7 @@ def _defines_compiled_code(tree: ast.Module) -> bool:
         or (isinstance(n, ast.ImportFrom) and (n.module or "").split(".")[0] == "numba")
         for n in ast.walk(tree))
     compiled = {"njit", "jit", "vectorize", "guvectorize", "cfunc", "stencil", "prange",
-                "JIT", "JIT_INLINE", "JIT_KERNEL", "layout_entries"}
+                "JIT", "JIT_INLINE", "JIT_KERNEL", "JIT_SPLICE", "layout_entries"}
     return imports_numba or bool((names | attrs) & compiled)
 
 

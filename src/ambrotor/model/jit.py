@@ -156,6 +156,8 @@ def njit(signature_or_function=None, **options):
     if options.get("inline") == "always":
         del options["inline"]
         options["forceinline"] = True
+    elif options.get("inline") == "splice":
+        options["inline"] = "always"  # numba's own inlining (JIT_SPLICE)
     cache = options.pop("cache", False)
     if not cache:
         return _numba_njit(signature_or_function, **options)
@@ -226,6 +228,15 @@ function called from an inlined one is not inlined too: numba would let it inher
 caller's ``forceinline``."""
 JIT_INLINE = {**JIT, "inline": "always"}
 """Options of a function inlined into its callers (by LLVM: see :func:`njit`)."""
+JIT_SPLICE = {**JIT, "inline": "splice"}
+"""Options of a thin layer (a loop over blocks, a copy into work arrays, the sample loop
+around a step) spliced into its one caller by numba (numba's ``inline="always"``), so that
+it is not compiled as a function of its own. numba links a compiled callee, with everything
+below it, into its caller's LLVM module and optimises and generates machine code for that
+whole module again: every compiled layer above the physics re-optimises the physics once
+more. Only for functions whose callees are compiled ones (:data:`JIT_INLINE`, :data:`JIT`,
+:data:`JIT_KERNEL`): numba re-runs the untyped passes of a spliced function at each call
+site, which for deep chains costs more than it saves (see :func:`njit`)."""
 JIT_KERNEL = {**JIT, "_nrt": False}
 """Options of the integrators' inner kernels: no numba runtime, hence no reference counting.
 With it, every array passed to an inlined function is incref'd and decref'd atomically at

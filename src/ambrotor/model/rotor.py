@@ -52,7 +52,7 @@ import numpy as np
 
 from .bending import bending_at, bending_rates, bending_scratch, holds_bending, n_bending
 from .extension import coil2_states, extension_control, extension_rates
-from .jit import JIT, JIT_INLINE, either, layout_entries, njit, when
+from .jit import JIT, JIT_INLINE, JIT_SPLICE, either, layout_entries, njit, when
 from .kinematics import lever_displacements
 from .layout import (
     N_SIGNALS,
@@ -437,7 +437,7 @@ def unbalance_phase_flat(t, p, phase, n):
 
 # The 2-D wrappers' compiled entries, one per layout (a program compiles only the one it
 # uses; the layout is a constant in each, so the other's code is not even generated).
-@njit(**JIT_INLINE)
+@njit(**JIT_SPLICE)
 def _control_2d(y, p, u, t, ext):
     n = y.shape[1]
     phase = np.empty(4 * n)
@@ -450,7 +450,7 @@ _control_2d_base, _control_2d_ext = layout_entries(_control_2d, globals(), "_con
                                                    "_control_2d_ext")
 
 
-@njit(**JIT_INLINE)
+@njit(**JIT_SPLICE)
 def _plant_2d(phase, y, u, p, dy, ext):
     n = y.shape[1]
     plant_rhs_flat(phase.reshape(-1), y.reshape(-1), u.reshape(-1), p.reshape(-1),

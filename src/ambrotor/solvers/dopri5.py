@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..model.jit import JIT, JIT_INLINE, JIT_KERNEL, layout_entries, njit, not_finite
+from ..model.jit import JIT, JIT_INLINE, JIT_KERNEL, JIT_SPLICE, layout_entries, njit, not_finite
 from ..model.layout import (
     N_STATES,
     N_STATES_EXT,
@@ -60,7 +60,7 @@ DOPRI5_H_STUCK = 1e-10
 """s: a DOPRI5 step this short that still fails is stuck (at the singular gap)."""
 
 
-@njit(**JIT_INLINE)
+@njit(**JIT_SPLICE)
 def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec_u, stats,
                  K, work, ext):
     """Adaptive Dormand-Prince 5(4) of one run on flattened arrays (see dopri5_run).
@@ -228,7 +228,7 @@ def dopri5_run(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u
     entry(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats)
 
 
-@njit(**JIT_INLINE)
+@njit(**JIT_SPLICE)
 def _dopri5_2d(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats, ext):
     """:func:`dopri5_run` for the state layout ``ext`` (a constant)."""
     K, work = dopri5_work(y.shape[0])

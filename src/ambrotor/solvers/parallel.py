@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from ..model.jit import JIT, JIT_INLINE, layout_entries, njit
+from ..model.jit import JIT, JIT_INLINE, JIT_SPLICE, layout_entries, njit
 from ..model.layout import (
     has_extension_rows,
 )
@@ -19,7 +19,7 @@ from .scheduling import run_guided
 from .stages import BLOCK, empty_aligned
 
 
-@njit(**JIT)
+@njit(**JIT_SPLICE)
 def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out, ext):
     """RK4 of runs lo .. lo+BLOCK-1 of a batch, as one block of constant width BLOCK.
 
@@ -53,7 +53,7 @@ def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out
             out[j, lo + k] = ob[j * BLOCK + k]
 
 
-@njit(**JIT)
+@njit(**JIT_SPLICE)
 def _dopri5_single(y0, p, spec, i, n_samples, dt, sampled, rtol, atol, out, ext):
     """DOPRI5 of run ``i`` of a batch (state layout ``ext``, a constant); indices into
     column ``i`` of ``out``."""
@@ -118,7 +118,7 @@ def run_batch(y0, p, spec, n_samples, dt, substeps, sampled, ctl, method, rtol, 
         run_guided(work, y0.shape[1])
 
 
-@njit(**JIT_INLINE)
+@njit(**JIT_SPLICE)
 def _rk4_block_range(y0, p, spec, b0, b1, n_samples, dt, substeps, sampled, ctl, out, ext):
     """RK4 of blocks ``b0 .. b1 - 1`` (runs ``b0 * BLOCK`` on) of a batch (state layout
     ``ext``, a constant)."""
@@ -127,7 +127,7 @@ def _rk4_block_range(y0, p, spec, b0, b1, n_samples, dt, substeps, sampled, ctl,
                          ext)
 
 
-@njit(**JIT_INLINE)
+@njit(**JIT_SPLICE)
 def _dopri5_run_range(y0, p, spec, i0, i1, n_samples, dt, sampled, rtol, atol, out, ext):
     """DOPRI5 of runs ``i0 .. i1 - 1`` of a batch, one at a time (state layout ``ext``)."""
     for i in range(i0, i1):

@@ -27,7 +27,7 @@ from ..model.bending import (
     kept_modes,
     modal_propagators,
 )
-from ..model.jit import JIT, JIT_INLINE, JIT_KERNEL, layout_entries, njit, when
+from ..model.jit import JIT, JIT_INLINE, JIT_KERNEL, JIT_SPLICE, layout_entries, njit, when
 from ..model.layout import (
     NB_MAX,
     S_EX,
@@ -275,7 +275,7 @@ def _propagators_if_bending(p, h, lin, ns, n):
         modal_propagators(p, h, lin, n)
 
 
-@njit(**JIT_INLINE)
+@njit(**JIT_SPLICE)
 def _rk4_core(step_fn, sample_control, y, p, spec, acc, n, n_samples, dt, substeps, sampled,
               ctl, rec_y, rec_u, work, ext):
     """Fixed-step RK4 of a block of ``n`` runs on flattened arrays (see rk4_block).
@@ -381,7 +381,7 @@ def rk4_block(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec
     entry(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u)
 
 
-@njit(**JIT_INLINE)
+@njit(**JIT_SPLICE)
 def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u, ext):
     """:func:`rk4_block` for the state layout ``ext`` (a constant)."""
     # One run at a time, compiled for a block width of exactly one (the batch has its own
