@@ -1,6 +1,6 @@
 """model.jit.when and either: with a literal flag only the branch chosen is compiled, so the
 16-row kernels of a rigid rotor compile none of the extension rows' or the bending modes'
-code."""
+code, and a continuous run none of the sampled controller's."""
 
 from __future__ import annotations
 
@@ -91,18 +91,22 @@ def test_they_are_for_compiled_code_only():
 RIGID_FIRST_RUN = """
 import ambrotor as amb
 from ambrotor.model import bending, extension
-from ambrotor.solvers import rk4
-amb.simulate(amb.load_preset("l75"), "fig9_step", duration=0.01)
+from ambrotor.solvers import hardware, rk4, stages
+cfg = amb.load_preset("l75")
+assert not amb.Solver.from_config(cfg).sampled  # continuous control
+amb.simulate(cfg, "fig9_step", duration=0.01)
 compiled = {name: bool(f.signatures) for name, f in (
     ("modal_propagators", bending.modal_propagators), ("modal_stage", rk4._modal_stage),
     ("bending_rates", bending.bending_rates), ("coil2_states", extension.coil2_states),
     ("extension_rates", extension.extension_rates),
+    ("sensor_errors", hardware.measure), ("sample_control", rk4._sample),
+    ("sampled_single_run_product", stages.control_block_inline),
     ("single_run_kernel", rk4._rk4_single))}
 print(" ".join(f"{k}={v}" for k, v in compiled.items()))
 """
 
 
-def test_a_rigid_rotors_first_run_compiles_no_flexible_or_extension_code():
+def test_a_rigid_rotors_first_run_compiles_no_flexible_extension_or_sampled_code():
     with tempfile.TemporaryDirectory(prefix="ambrotor-when-") as cache:
         done = subprocess.run([sys.executable, "-c", RIGID_FIRST_RUN], capture_output=True,
                               timeout=600, env={**os.environ, "NUMBA_CACHE_DIR": cache})

@@ -18,13 +18,16 @@ FRESH_PROCESS_CHECK = """
 import sys
 from ambrotor.solvers import rk4 as integrate
 from ambrotor.sim import warmup
-from ambrotor import parse_config
+from ambrotor import Solver, parse_config
 from ambrotor.config.machine import tomllib
 from ambrotor.model import rotor
-assert not integrate._rk4_columns_ext.signatures and not rotor._plant_2d_base.signatures
-warmup.warm_late_kernels(parse_config(tomllib.loads(sys.stdin.read())))
-print(bool(integrate._rk4_columns_ext.signatures), bool(rotor._plant_2d_base.signatures),
-      bool(rotor._plant_2d_ext.signatures), bool(integrate._rk4_columns_base.signatures))
+config = parse_config(tomllib.loads(sys.stdin.read()))
+sampled = Solver.from_config(config).sampled  # the kernels of the config's control
+ext_rk4, base_rk4 = integrate.RK4_COLUMNS[True, sampled], integrate.RK4_COLUMNS[False, sampled]
+assert not ext_rk4.signatures and not rotor._plant_2d_base.signatures
+warmup.warm_late_kernels(config)
+print(bool(ext_rk4.signatures), bool(rotor._plant_2d_base.signatures),
+      bool(rotor._plant_2d_ext.signatures), bool(base_rk4.signatures))
 """
 
 

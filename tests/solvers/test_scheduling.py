@@ -119,7 +119,7 @@ def test_errors_in_both_threads_are_both_named():
 
 
 def test_batch_kernels_release_the_gil():
-    for kernel in (integrate._rk4_blocks, integrate._rk4_blocks_ext, integrate._dopri5_runs,
+    for kernel in (*integrate.RK4_BLOCKS.values(), integrate._dopri5_runs,
                    integrate._dopri5_runs_ext):
         assert kernel.targetoptions.get("nogil") is True
 

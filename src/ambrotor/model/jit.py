@@ -288,16 +288,58 @@ def layout_entries(inner, namespace: dict, base: str, ext: str, **options):
     tuple
         The two compiled entries (base, ext).
     """
-    args = ", ".join(list(inspect.signature(inner.py_func).parameters)[:-1])
+    last = list(inspect.signature(inner.py_func).parameters)[-1]
+    entries = constant_entries(inner, namespace, {base: {last: False}, ext: {last: True}},
+                               **options)
+    return entries[base], entries[ext]
+
+
+def constant_entries(inner, namespace: dict, entries: dict, **options):
+    """Compiled entry points of ``inner`` with some of its arguments fixed to constants.
+
+    The generalisation of :func:`layout_entries`: ``entries`` maps each entry's name to
+    the arguments it fixes ({name: {argument: value}}, values bool or int); an entry takes
+    the other arguments, in ``inner``'s order, and calls ``inner`` with the fixed ones as
+    literal constants, so that everything below it is compiled for those values (through
+    :func:`when` and :func:`either`, only the branches they choose). A program compiles only
+    the entries it calls.
+
+    Returns
+    -------
+    dict
+        The compiled entries by name (also defined in ``namespace``).
+    """
+    params = list(inspect.signature(inner.py_func).parameters)
     name = inner.py_func.__name__
-    src = "".join(f"def {entry}({args}):\n    {name}({args}, {flag})\n\n\n"
-                  for entry, flag in ((base, False), (ext, True)))
+    src = ""
+    for entry, fixed in entries.items():
+        unknown = set(fixed) - set(params)
+        if unknown:
+            raise ValueError(f"{name} has no argument {sorted(unknown)}")
+        args = ", ".join(a for a in params if a not in fixed)
+        call = ", ".join(repr(fixed[a]) if a in fixed else a for a in params)
+        src += f"def {entry}({args}):\n    {name}({call})\n\n\n"
     exec(compile(src, namespace["__file__"], "exec"), namespace)  # noqa: S102
-    entries = tuple(njit(**{**JIT, **options})(namespace[e]) for e in (base, ext))
-    for entry in entries:
-        entry.__doc__ = f":func:`{name}` for one state layout (see layout_entries)."
-    namespace[base], namespace[ext] = entries
-    return entries
+    out = {}
+    for entry, fixed in entries.items():
+        disp = njit(**{**JIT, **options})(namespace[entry])
+        consts = ", ".join(f"{a}={v!r}" for a, v in fixed.items())
+        disp.__doc__ = f":func:`{name}` with {consts} (see constant_entries)."
+        namespace[entry] = out[entry] = disp
+    return out
+
+
+def layout_control_entries(inner, namespace: dict, name: str, **options):
+    """The entries of an integrator called from Python, one per state layout and control:
+    :func:`constant_entries` of ``inner`` with its arguments ``ext`` and ``sampled`` (the
+    sampled or the continuous controller) fixed, named ``name`` + ``_base`` or ``_ext``
+    (+ ``_sampled``), by (ext, sampled). A run compiles only its layout's and its
+    control's code."""
+    names = {(ext, sampled): f"{name}_{'ext' if ext else 'base'}{'_sampled' if sampled else ''}"
+             for ext in (False, True) for sampled in (False, True)}
+    entries = constant_entries(inner, namespace, {
+        n: {"ext": ext, "sampled": sampled} for (ext, sampled), n in names.items()}, **options)
+    return {key: entries[n] for key, n in names.items()}
 
 
 def when(flag, default, func, *args):

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from ..model.jit import JIT, JIT_INLINE, JIT_SPLICE, layout_entries, njit
+from ..model.jit import JIT, JIT_INLINE, JIT_SPLICE, layout_control_entries, layout_entries, njit
 from ..model.layout import (
     has_extension_rows,
 )
@@ -103,10 +103,10 @@ def run_batch(y0, p, spec, n_samples, dt, substeps, sampled, ctl, method, rtol, 
     """
     ext = has_extension_rows(y0, p)
     if method == 0:
-        entry = _rk4_blocks_ext if ext else _rk4_blocks
+        entry = RK4_BLOCKS[ext, bool(sampled)]
 
         def work(lo, hi):
-            entry(y0, p, spec, lo, hi, n_samples, dt, substeps, sampled, ctl, out)
+            entry(y0, p, spec, lo, hi, n_samples, dt, substeps, ctl, out)
 
         run_guided(work, (y0.shape[1] + BLOCK - 1) // BLOCK)
     else:
@@ -136,7 +136,7 @@ def _dopri5_run_range(y0, p, spec, i0, i1, n_samples, dt, sampled, rtol, atol, o
 
 # the entries run_batch calls from its threads, without the GIL (see solvers.scheduling),
 # one per state layout (see model.jit.layout_entries)
-_rk4_blocks, _rk4_blocks_ext = layout_entries(_rk4_block_range, globals(), "_rk4_blocks",
-                                              "_rk4_blocks_ext", nogil=True)
+RK4_BLOCKS = layout_control_entries(_rk4_block_range, globals(), "_rk4_blocks", nogil=True)
+"""The RK4 entries by (ext, sampled) (see model.jit.layout_control_entries)."""
 _dopri5_runs, _dopri5_runs_ext = layout_entries(_dopri5_run_range, globals(), "_dopri5_runs",
                                                 "_dopri5_runs_ext", nogil=True)

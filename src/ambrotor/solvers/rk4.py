@@ -27,7 +27,7 @@ from ..model.bending import (
     kept_modes,
     modal_propagators,
 )
-from ..model.jit import JIT, JIT_INLINE, JIT_KERNEL, JIT_SPLICE, layout_entries, njit, when
+from ..model.jit import JIT, JIT_INLINE, JIT_KERNEL, JIT_SPLICE, layout_control_entries, njit, when
 from ..model.layout import (
     NB_MAX,
     S_EX,
@@ -275,6 +275,20 @@ def _propagators_if_bending(p, h, lin, ns, n):
         modal_propagators(p, h, lin, n)
 
 
+@njit(**JIT_INLINE)
+def _sample(sample_control, measuring, delayed, per_axis, ph1, y, p, spec, ctl, i, meas, u,
+            u_next, n, ext):
+    """The sampled controller at sample ``i`` (see :func:`_rk4_core`): it reads the sensors
+    once per period and holds its output (one period later with a computation delay)."""
+    if measuring:
+        measure(y, p, spec, ctl, i, meas, n)
+    if delayed:
+        for j in range(4 * n):
+            u[j] = u_next[j]
+    # (without a delay straight into the held voltages: no copy)
+    sample_control(per_axis, ph1, y, p, meas, u_next if delayed else u, n, ext)
+
+
 @njit(**JIT_SPLICE)
 def _rk4_core(step_fn, sample_control, y, p, spec, acc, n, n_samples, dt, substeps, sampled,
               ctl, rec_y, rec_u, work, ext):
@@ -319,16 +333,9 @@ def _rk4_core(step_fn, sample_control, y, p, spec, acc, n, n_samples, dt, subste
     for i in range(n_samples):
         if step % PHASE_RESYNC == 0:
             unbalance_phase_flat(step * h, p, ph1, n)
-        if sampled:
-            # The sampled controller reads the sensors once per period and holds its output
-            # (one period later with a computation delay).
-            if measuring:
-                measure(y, p, spec, ctl, i, meas, n)
-            if delayed:
-                for j in range(4 * n):
-                    u[j] = u_next[j]
-            # (without a delay straight into the held voltages: no copy)
-            sample_control(per_axis, ph1, y, p, meas, u_next if delayed else u, n, ext)
+        # (sampled: a constant, so a continuous run does not compile the sampled controller)
+        when(sampled, None, _sample, sample_control, measuring, delayed, per_axis, ph1, y, p,
+             spec, ctl, i, meas, u, u_next, n, ext)
         for k in range(n):
             # 0 for runs that finished or touched down: their state stays frozen, so no
             # NaN of theirs reaches a neighbour.
@@ -377,13 +384,13 @@ def rk4_block(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec
     rec_y, rec_u : ndarray, shape (n_rec, ns) and (n_rec, 4)
         Recorded states and voltages of the first run at every sample (n_rec may be 0).
     """
-    entry = _rk4_columns_ext if has_extension_rows(y, p) else _rk4_columns_base
-    entry(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u)
+    entry = RK4_COLUMNS[has_extension_rows(y, p), bool(sampled)]
+    entry(y, p, spec, n_samples, dt, substeps, ctl, acc, rec_y, rec_u)
 
 
 @njit(**JIT_SPLICE)
 def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u, ext):
-    """:func:`rk4_block` for the state layout ``ext`` (a constant)."""
+    """:func:`rk4_block` for the state layout ``ext`` and the control ``sampled`` (constants)."""
     # One run at a time, compiled for a block width of exactly one (the batch has its own
     # copy for BLOCK runs); only the first run is recorded.
     ns = y.shape[0]
@@ -410,9 +417,9 @@ def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, 
             acc[j, k] = acck[j]
 
 
-# the entries called from Python, one per state layout (see model.jit.layout_entries)
-_rk4_columns_base, _rk4_columns_ext = layout_entries(_rk4_columns, globals(), "_rk4_columns_base",
-                                                     "_rk4_columns_ext")
+RK4_COLUMNS = layout_control_entries(_rk4_columns, globals(), "_rk4_columns")
+"""The single-run entries by (ext, sampled): a run compiles only its layout's and its
+control's code."""
 
 
 @njit(**JIT)

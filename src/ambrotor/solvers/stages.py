@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..model.jit import JIT_INLINE, JIT_KERNEL, njit
+from ..model.jit import JIT_INLINE, JIT_KERNEL, either, njit
 from ..model.layout import (
     P_U_MAX,
 )
@@ -40,12 +40,23 @@ def stage(phase, y, p, meas, u, sampled, per_axis, dy, n, ext):
     ``per_axis``: every run has per-axis gains; the continuous controller then calls the
     short product, compiled on its own (a second copy inlined here would lengthen the
     compilation of every kernel)."""
-    if not sampled:
-        if per_axis:
-            control_voltages_per_axis_call(phase, y, p, meas, u, n, ext)
-        else:
-            control_voltages_flat(phase, y, p, meas, u, n, ext)
+    # (sampled a constant in the RK4 kernels: only the control they use is compiled)
+    either(sampled, _held, _stage_control, phase, y, p, meas, u, per_axis, n, ext)
     plant_rhs_flat(phase, y, u, p, meas, dy, n, ext)
+
+
+@njit(**JIT_INLINE)
+def _stage_control(phase, y, p, meas, u, per_axis, n, ext):
+    """The continuous controller's voltages at a stage (see :func:`stage`)."""
+    if per_axis:
+        control_voltages_per_axis_call(phase, y, p, meas, u, n, ext)
+    else:
+        control_voltages_flat(phase, y, p, meas, u, n, ext)
+
+
+@njit(**JIT_INLINE)
+def _held(phase, y, p, meas, u, per_axis, n, ext):
+    """The sampled controller's voltages at a stage: held, nothing to compute."""
 
 
 stage_inline = njit(**JIT_INLINE)(stage.py_func)
