@@ -60,7 +60,7 @@ DOPRI5_H_STUCK = 1e-10
 """s: a DOPRI5 step this short that still fails is stuck (at the singular gap)."""
 
 
-@njit(**JIT_SPLICE)
+@njit(**JIT_INLINE)
 def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec_u, stats,
                  K, work, ext):
     """Adaptive Dormand-Prince 5(4) of one run on flattened arrays (see dopri5_run).
