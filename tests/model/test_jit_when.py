@@ -1,6 +1,7 @@
 """model.jit.when and either: with a literal flag only the branch chosen is compiled, so the
 16-row kernels of a rigid rotor compile none of the extension rows' or the bending modes'
-code, and a continuous run none of the sampled controller's."""
+code, a continuous run none of the sampled controller's, and a run with per-axis gains
+not the full gain product."""
 
 from __future__ import annotations
 
@@ -91,6 +92,7 @@ def test_they_are_for_compiled_code_only():
 RIGID_FIRST_RUN = """
 import ambrotor as amb
 from ambrotor.model import bending, extension
+from ambrotor.model import rotor
 from ambrotor.solvers import hardware, rk4, stages
 cfg = amb.load_preset("l75")
 assert not amb.Solver.from_config(cfg).sampled  # continuous control
@@ -101,12 +103,13 @@ compiled = {name: bool(f.signatures) for name, f in (
     ("extension_rates", extension.extension_rates),
     ("sensor_errors", hardware.measure), ("sample_control", rk4._sample),
     ("sampled_single_run_product", stages.control_block_inline),
+    ("full_gain_product", rotor._full_product),  # the preset's gains are per axis
     ("single_run_kernel", rk4._rk4_single))}
 print(" ".join(f"{k}={v}" for k, v in compiled.items()))
 """
 
 
-def test_a_rigid_rotors_first_run_compiles_no_flexible_extension_or_sampled_code():
+def test_a_rigid_rotors_first_run_compiles_no_flexible_extension_sampled_or_full_gain_code():
     with tempfile.TemporaryDirectory(prefix="ambrotor-when-") as cache:
         done = subprocess.run([sys.executable, "-c", RIGID_FIRST_RUN], capture_output=True,
                               timeout=600, env={**os.environ, "NUMBA_CACHE_DIR": cache})

@@ -56,6 +56,7 @@ from ambrotor.model.magnet import magnet_constants
 from ambrotor.model.rotor import (
     control_voltages_flat_call,
     control_voltages_per_axis_call,
+    gain_structure,
     per_axis_gains,
 )
 from ambrotor.sim.results import atomic_write
@@ -842,6 +843,33 @@ def test_per_axis_controller_product_gives_the_full_products_voltages(l75_params
     np.testing.assert_allclose(short, full, rtol=1e-13, atol=0)
     p[P_KMAT + 16 * 2 + 5, 7] = 1e-3  # K[2, 5]: yA's voltage reading xB, in run 7
     assert not per_axis_gains(np.ascontiguousarray(p).reshape(-1), n)
+
+
+def test_the_gain_structure_of_blocks_is_the_compiled_per_axis_test(l75_params):
+    """rotor.gain_structure (Python, for choosing the entry an integrator compiles) agrees
+    with the kernels' per_axis_gains block by block: per_axis where every block is, full
+    where none is, mixed otherwise; the last block padded with its last run."""
+    n = 2 * BLOCK + 5
+    p = np.repeat(l75_params[:, None], n, axis=1)
+    assert gain_structure(p, 1) == gain_structure(p, BLOCK) == "per_axis"
+    coupled = p.copy()
+    coupled[P_KMAT + 16 * 2 + 5] = 1e-3  # K[2, 5]: yA's voltage reading xB, in every run
+    assert gain_structure(coupled, 1) == gain_structure(coupled, BLOCK) == "full"
+    for run in (0, BLOCK + 3, n - 1):
+        q = p.copy()
+        q[P_KMAT + 16 * 2 + 5, run] = 1e-3
+        assert gain_structure(q, 1) == "mixed"
+        assert gain_structure(q[:, run:run + 1], 1) == "full"
+        padded = np.concatenate([q, np.repeat(q[:, -1:], (-n) % BLOCK, axis=1)], axis=1)
+        compiled = [per_axis_gains(np.ascontiguousarray(padded[:, b:b + BLOCK]).reshape(-1),
+                                   BLOCK) for b in range(0, padded.shape[1], BLOCK)]
+        assert compiled.count(False) == 1
+        assert gain_structure(q, BLOCK) == "mixed"
+    # one block of runs that are all per-axis but for one: the block takes the full product
+    q = p[:, :BLOCK].copy()
+    q[P_KMAT + 16 * 2 + 5, 5] = 1e-3
+    assert not per_axis_gains(np.ascontiguousarray(q).reshape(-1), BLOCK)
+    assert gain_structure(q, BLOCK) == "full" and gain_structure(q, 1) == "mixed"
 
 
 @pytest.mark.parametrize("method, sampled", [("rk4", True), ("rk4", False),

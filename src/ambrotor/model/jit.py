@@ -329,16 +329,27 @@ def constant_entries(inner, namespace: dict, entries: dict, **options):
     return out
 
 
+GAINS = {"full": {"mixed": False, "per_axis": False},
+         "per_axis": {"mixed": False, "per_axis": True},
+         "mixed": {"mixed": True, "per_axis": False}}
+"""The gain structures an integrator's entry is compiled for (its arguments ``mixed`` and
+``per_axis``): every block with the full product, every block with the per-axis product
+(rotor.per_axis_gains), or a choice per block at run time (both compiled)."""
+
+
 def layout_control_entries(inner, namespace: dict, name: str, **options):
-    """The entries of an integrator called from Python, one per state layout and control:
-    :func:`constant_entries` of ``inner`` with its arguments ``ext`` and ``sampled`` (the
-    sampled or the continuous controller) fixed, named ``name`` + ``_base`` or ``_ext``
-    (+ ``_sampled``), by (ext, sampled). A run compiles only its layout's and its
-    control's code."""
-    names = {(ext, sampled): f"{name}_{'ext' if ext else 'base'}{'_sampled' if sampled else ''}"
-             for ext in (False, True) for sampled in (False, True)}
+    """The entries of an integrator called from Python, one per state layout, control and
+    gain structure: :func:`constant_entries` of ``inner`` with its arguments ``ext``,
+    ``sampled`` (the sampled or the continuous controller) and the gain structure's
+    (:data:`GAINS`) fixed, named ``name`` + ``_base`` or ``_ext`` (+ ``_sampled``) + ``_``
+    and the structure, by (ext, sampled, structure). A run compiles only its layout's, its
+    control's and its gains' code."""
+    names = {(ext, sampled, gains):
+             f"{name}_{'ext' if ext else 'base'}{'_sampled' if sampled else ''}_{gains}"
+             for ext in (False, True) for sampled in (False, True) for gains in GAINS}
     entries = constant_entries(inner, namespace, {
-        n: {"ext": ext, "sampled": sampled} for (ext, sampled), n in names.items()}, **options)
+        n: {"ext": ext, "sampled": sampled, **GAINS[gains]}
+        for (ext, sampled, gains), n in names.items()}, **options)
     return {key: entries[n] for key, n in names.items()}
 
 

@@ -118,7 +118,7 @@ from .sensors import injection
 __all__ = [
     "control_voltages", "plant_rhs", "plant_rhs_phase", "closed_loop_rhs", "local_displacements",
     "unbalance_phase", "control_voltages_flat", "control_voltages_flat_call", "plant_rhs_flat",
-    "unbalance_phase_flat", "control_voltages_per_axis_call", "per_axis_gains",
+    "unbalance_phase_flat", "control_voltages_per_axis_call", "per_axis_gains", "gain_structure",
 ]
 
 
@@ -374,6 +374,39 @@ def per_axis_gains(p, n):
                     if p[(P_KMAT + N_SIGNALS * j + m) * n + k] != 0.0:
                         return False
     return True
+
+
+def gain_structure(p, block: int) -> str:
+    """The gain structure (model.jit.GAINS) of runs integrated in blocks of ``block``: the
+    :func:`per_axis_gains` test, made for each block here in Python, so that an integrator
+    compiles only the product its blocks use.
+
+    Parameters
+    ----------
+    p : ndarray, shape (N_PARAMS, N)
+        Parameters of the runs, integrated in blocks of ``block`` runs in their order (the
+        last block padded with copies of the last run, as the batch does).
+    block : int
+        Runs per block (1: one run at a time).
+
+    Returns
+    -------
+    str
+        ``"per_axis"`` when every block has per-axis gains, ``"full"`` when none has,
+        ``"mixed"`` otherwise (the kernels then choose per block, at run time).
+    """
+    kmat = np.asarray(p)[P_KMAT:P_KMAT + 4 * N_SIGNALS].reshape(4, N_SIGNALS, -1)
+    off_axis = np.arange(N_SIGNALS)[None, :] % 4 != np.arange(4)[:, None]
+    per_run = ~np.any(kmat[off_axis] != 0.0, axis=0)
+    n = per_run.shape[0]
+    if n == 0:
+        return "full"
+    pad = (-n) % block
+    runs = np.concatenate([per_run, np.repeat(per_run[-1:], pad)])
+    per_block = runs.reshape(-1, block).all(axis=1)
+    if per_block.all():
+        return "per_axis"
+    return "mixed" if per_block.any() else "full"
 
 
 @njit(**JIT_INLINE)

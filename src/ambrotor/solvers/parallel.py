@@ -12,6 +12,7 @@ from ..model.jit import JIT, JIT_INLINE, JIT_SPLICE, layout_control_entries, lay
 from ..model.layout import (
     has_extension_rows,
 )
+from ..model.rotor import gain_structure
 from . import metrics
 from .dopri5 import dopri5_kernel, dopri5_work
 from .rk4 import rk4_block_kernel, rk4_work
@@ -20,7 +21,8 @@ from .stages import BLOCK, empty_aligned
 
 
 @njit(**JIT_SPLICE)
-def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out, ext):
+def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out, ext, mixed,
+                     per_axis):
     """RK4 of runs lo .. lo+BLOCK-1 of a batch, as one block of constant width BLOCK.
 
     The block is copied into contiguous flat arrays (the tail padded with copies of the last
@@ -46,7 +48,8 @@ def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out
     acc = empty_aligned(metrics.N_ACC * BLOCK)
     ob = empty_aligned(metrics.N_INDICES * BLOCK)
     rk4_block_kernel(yb, pb, sb, acc, min(n_here, n_samples), dt, substeps, sampled, ctl,
-                      np.empty((0, ns)), np.empty((0, 4)), rk4_work(BLOCK, ns), ext)
+                      np.empty((0, ns)), np.empty((0, 4)), rk4_work(BLOCK, ns), ext, mixed,
+                      per_axis)
     metrics.finalize_flat(sb, acc, ob, BLOCK)
     for k in range(min(BLOCK, N - lo)):
         for j in range(metrics.N_INDICES):
@@ -103,7 +106,7 @@ def run_batch(y0, p, spec, n_samples, dt, substeps, sampled, ctl, method, rtol, 
     """
     ext = has_extension_rows(y0, p)
     if method == 0:
-        entry = RK4_BLOCKS[ext, bool(sampled)]
+        entry = RK4_BLOCKS[ext, bool(sampled), gain_structure(p, BLOCK)]
 
         def work(lo, hi):
             entry(y0, p, spec, lo, hi, n_samples, dt, substeps, ctl, out)
@@ -119,12 +122,13 @@ def run_batch(y0, p, spec, n_samples, dt, substeps, sampled, ctl, method, rtol, 
 
 
 @njit(**JIT_SPLICE)
-def _rk4_block_range(y0, p, spec, b0, b1, n_samples, dt, substeps, sampled, ctl, out, ext):
+def _rk4_block_range(y0, p, spec, b0, b1, n_samples, dt, substeps, sampled, ctl, out, ext,
+                     mixed, per_axis):
     """RK4 of blocks ``b0 .. b1 - 1`` (runs ``b0 * BLOCK`` on) of a batch (state layout
-    ``ext``, a constant)."""
+    ``ext``, control ``sampled``, gain structure ``mixed``, ``per_axis``: constants)."""
     for blk in range(b0, b1):
         _rk4_fixed_block(y0, p, spec, blk * BLOCK, n_samples, dt, substeps, sampled, ctl, out,
-                         ext)
+                         ext, mixed, per_axis)
 
 
 @njit(**JIT_SPLICE)

@@ -37,6 +37,7 @@ from ..model.layout import (
     has_extension_rows,
 )
 from ..model.rotor import (
+    gain_structure,
     per_axis_gains,
     unbalance_phase_flat,
 )
@@ -291,7 +292,7 @@ def _sample(sample_control, measuring, delayed, per_axis, ph1, y, p, spec, ctl, 
 
 @njit(**JIT_SPLICE)
 def _rk4_core(step_fn, sample_control, y, p, spec, acc, n, n_samples, dt, substeps, sampled,
-              ctl, rec_y, rec_u, work, ext):
+              ctl, rec_y, rec_u, work, ext, mixed, per_axis):
     """Fixed-step RK4 of a block of ``n`` runs on flattened arrays (see rk4_block).
 
     The sample loop around ``step_fn`` (one RK4 step, the physics): the sampled
@@ -323,7 +324,9 @@ def _rk4_core(step_fn, sample_control, y, p, spec, acc, n, n_samples, dt, subste
     delayed = ctl[C_DELAY] != 0.0
     measuring = ctl[C_NOISE] > 0.0 or ctl[C_LSB] > 0.0
     metrics.init_flat(acc, n)
-    per_axis = per_axis_gains(p, n)
+    # the gain structure (constants, model.jit.GAINS): the product every block uses, or
+    # one chosen for this block
+    per_axis = when(mixed, per_axis, per_axis_gains, p, n)
     if not (sampled and delayed):
         # (with a computation delay nothing is computed yet: the amplifier holds the bias)
         control_block(per_axis, ph1, y, p, meas, u, n, ext)
@@ -384,13 +387,15 @@ def rk4_block(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec
     rec_y, rec_u : ndarray, shape (n_rec, ns) and (n_rec, 4)
         Recorded states and voltages of the first run at every sample (n_rec may be 0).
     """
-    entry = RK4_COLUMNS[has_extension_rows(y, p), bool(sampled)]
+    entry = RK4_COLUMNS[has_extension_rows(y, p), bool(sampled), gain_structure(p, 1)]
     entry(y, p, spec, n_samples, dt, substeps, ctl, acc, rec_y, rec_u)
 
 
 @njit(**JIT_SPLICE)
-def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u, ext):
-    """:func:`rk4_block` for the state layout ``ext`` and the control ``sampled`` (constants)."""
+def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u, ext,
+                 mixed, per_axis):
+    """:func:`rk4_block` for the state layout ``ext``, the control ``sampled`` and the gain
+    structure ``mixed``, ``per_axis`` (constants, model.jit.GAINS)."""
     # One run at a time, compiled for a block width of exactly one (the batch has its own
     # copy for BLOCK runs); only the first run is recorded.
     ns = y.shape[0]
@@ -410,7 +415,7 @@ def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, 
             sk[j] = spec[j, k]
         n_rec = rec_y.shape[0] if k == 0 else 0
         _rk4_single(yk, pk, sk, acck, n_samples, dt, substeps, sampled, ctl, rec_y[:n_rec],
-                    rec_u[:n_rec], work, ext)
+                    rec_u[:n_rec], work, ext, mixed, per_axis)
         for j in range(ns):
             y[j, k] = yk[j]
         for j in range(acc.shape[0]):
@@ -418,8 +423,8 @@ def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, 
 
 
 RK4_COLUMNS = layout_control_entries(_rk4_columns, globals(), "_rk4_columns")
-"""The single-run entries by (ext, sampled): a run compiles only its layout's and its
-control's code."""
+"""The single-run entries by (ext, sampled, gain structure): a run compiles only its
+layout's, its control's and its gains' code."""
 
 
 @njit(**JIT)
@@ -444,15 +449,15 @@ def rk4_work(n, ns):
 
 @njit(**JIT_KERNEL)
 def _rk4_single(y, p, spec, acc, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u, work,
-                ext):
+                ext, mixed, per_axis):
     """:func:`_rk4_core` for one run (flat arrays); no reference counting (see model.jit)."""
     _rk4_core(_rk4_step_inline, control_block_inline, y, p, spec, acc, 1, n_samples, dt, substeps,
-              sampled, ctl, rec_y, rec_u, work, ext)
+              sampled, ctl, rec_y, rec_u, work, ext, mixed, per_axis)
 
 
 @njit(**JIT_KERNEL)
 def rk4_block_kernel(y, p, spec, acc, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u,
-                      work, ext):
+                      work, ext, mixed, per_axis):
     """:func:`_rk4_core` for a block of exactly BLOCK runs (rec_y, rec_u: empty)."""
     _rk4_core(_rk4_step, control_block, y, p, spec, acc, BLOCK, n_samples, dt, substeps,
-              sampled, ctl, rec_y, rec_u, work, ext)
+              sampled, ctl, rec_y, rec_u, work, ext, mixed, per_axis)

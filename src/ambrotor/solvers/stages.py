@@ -48,10 +48,8 @@ def stage(phase, y, p, meas, u, sampled, per_axis, dy, n, ext):
 @njit(**JIT_INLINE)
 def _stage_control(phase, y, p, meas, u, per_axis, n, ext):
     """The continuous controller's voltages at a stage (see :func:`stage`)."""
-    if per_axis:
-        control_voltages_per_axis_call(phase, y, p, meas, u, n, ext)
-    else:
-        control_voltages_flat(phase, y, p, meas, u, n, ext)
+    either(per_axis, control_voltages_per_axis_call, control_voltages_flat, phase, y, p, meas, u,
+           n, ext)
 
 
 @njit(**JIT_INLINE)
@@ -85,11 +83,11 @@ def rotate_phases(phase, rot, out, n):
 def control_block(per_axis, phase, y, p, meas, u, n, ext):
     """Control voltages of a block outside the RK4 stages (the sampled controller, the
     first sample, recording): with the per-axis product where every run of the block has
-    per-axis gains (``per_axis``, :func:`~ambrotor.model.rotor.per_axis_gains`)."""
-    if per_axis:
-        control_voltages_per_axis_call(phase, y, p, meas, u, n, ext)
-    else:
-        control_voltages_flat_call(phase, y, p, meas, u, n, ext)
+    per-axis gains (``per_axis``, :func:`~ambrotor.model.rotor.per_axis_gains`; a constant
+    where the integrator's entry fixes the gain structure: then only that product is
+    compiled)."""
+    either(per_axis, control_voltages_per_axis_call, control_voltages_flat_call, phase, y, p,
+           meas, u, n, ext)
 
 
 _control_per_axis_inline = njit(**JIT_INLINE)(control_voltages_per_axis_call.py_func)
@@ -100,10 +98,8 @@ def control_block_inline(per_axis, phase, y, p, meas, u, n, ext):
     """:func:`control_block` with the per-axis product inlined: the single run's sampled
     controller, where the call of the compiled product (about 40 words of arguments for 16
     products) costs more than the product itself."""
-    if per_axis:
-        _control_per_axis_inline(phase, y, p, meas, u, n, ext)
-    else:
-        control_voltages_flat_call(phase, y, p, meas, u, n, ext)
+    either(per_axis, _control_per_axis_inline, control_voltages_flat_call, phase, y, p, meas, u,
+           n, ext)
 
 
 @njit(**JIT_INLINE)
