@@ -174,10 +174,10 @@ def test_dispatchers_carry_the_package_cache():
     dispatchers += [v for v in vars(rk4).values() if isinstance(v, kind)]
     for d in dispatchers:
         assert isinstance(d._cache, jit.PackageFunctionCache), d
-    # entries made by layout_entries are cached too
+    # entries made by constant_entries (layout_control_entries) are cached too
     entries = [v for v in vars(rk4).values() if isinstance(v, kind)
-               and (v.__doc__ or "").endswith("(see layout_entries).")]
-    assert entries
+               and (v.__doc__ or "").endswith("(see constant_entries).")]
+    assert len(entries) == len(rk4.RK4_COLUMNS)
 
 
 def test_options_are_part_of_the_cache_key():

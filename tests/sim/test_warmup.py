@@ -18,12 +18,15 @@ FRESH_PROCESS_CHECK = """
 import sys
 from ambrotor.solvers import rk4 as integrate
 from ambrotor.sim import warmup
-from ambrotor import Solver, parse_config
+from ambrotor import Scenario, Solver, parse_config
+from ambrotor.sim.pack import pack_run
 from ambrotor.config.machine import tomllib
 from ambrotor.model import rotor
 config = parse_config(tomllib.loads(sys.stdin.read()))
 sampled = Solver.from_config(config).sampled  # the kernels of the config's control
-ext_rk4, base_rk4 = integrate.RK4_COLUMNS[True, sampled], integrate.RK4_COLUMNS[False, sampled]
+gains = rotor.gain_structure(pack_run(config, Scenario("step", "xc", 1e-5))[0][:, None], 1)
+ext_rk4 = integrate.RK4_COLUMNS[True, sampled, gains]
+base_rk4 = integrate.RK4_COLUMNS[False, sampled, gains]
 assert not ext_rk4.signatures and not rotor._plant_2d_base.signatures
 warmup.warm_late_kernels(config)
 print(bool(ext_rk4.signatures), bool(rotor._plant_2d_base.signatures),
