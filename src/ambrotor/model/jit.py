@@ -156,6 +156,8 @@ def njit(signature_or_function=None, **options):
     if options.get("inline") == "always":
         del options["inline"]
         options["forceinline"] = True
+    elif options.get("inline") == "splice":
+        options["inline"] = "always"  # numba's own inlining (JIT_SPLICE)
     cache = options.pop("cache", False)
     if not cache:
         return _numba_njit(signature_or_function, **options)
@@ -226,6 +228,15 @@ function called from an inlined one is not inlined too: numba would let it inher
 caller's ``forceinline``."""
 JIT_INLINE = {**JIT, "inline": "always"}
 """Options of a function inlined into its callers (by LLVM: see :func:`njit`)."""
+JIT_SPLICE = {**JIT, "inline": "splice"}
+"""Options of a thin layer (a loop over blocks, a copy into work arrays, the sample loop
+around a step) spliced into its one caller by numba (numba's ``inline="always"``), so that
+it is not compiled as a function of its own. numba links a compiled callee, with everything
+below it, into its caller's LLVM module and optimises and generates machine code for that
+whole module again: every compiled layer above the physics re-optimises the physics once
+more. Only for functions whose callees are compiled ones (:data:`JIT_INLINE`, :data:`JIT`,
+:data:`JIT_KERNEL`): numba re-runs the untyped passes of a spliced function at each call
+site, which for deep chains costs more than it saves (see :func:`njit`)."""
 JIT_KERNEL = {**JIT, "_nrt": False}
 """Options of the integrators' inner kernels: no numba runtime, hence no reference counting.
 With it, every array passed to an inlined function is incref'd and decref'd atomically at
@@ -277,16 +288,69 @@ def layout_entries(inner, namespace: dict, base: str, ext: str, **options):
     tuple
         The two compiled entries (base, ext).
     """
-    args = ", ".join(list(inspect.signature(inner.py_func).parameters)[:-1])
+    last = list(inspect.signature(inner.py_func).parameters)[-1]
+    entries = constant_entries(inner, namespace, {base: {last: False}, ext: {last: True}},
+                               **options)
+    return entries[base], entries[ext]
+
+
+def constant_entries(inner, namespace: dict, entries: dict, **options):
+    """Compiled entry points of ``inner`` with some of its arguments fixed to constants.
+
+    The generalisation of :func:`layout_entries`: ``entries`` maps each entry's name to
+    the arguments it fixes ({name: {argument: value}}, values bool or int); an entry takes
+    the other arguments, in ``inner``'s order, and calls ``inner`` with the fixed ones as
+    literal constants, so that everything below it is compiled for those values (through
+    :func:`when` and :func:`either`, only the branches they choose). A program compiles only
+    the entries it calls.
+
+    Returns
+    -------
+    dict
+        The compiled entries by name (also defined in ``namespace``).
+    """
+    params = list(inspect.signature(inner.py_func).parameters)
     name = inner.py_func.__name__
-    src = "".join(f"def {entry}({args}):\n    {name}({args}, {flag})\n\n\n"
-                  for entry, flag in ((base, False), (ext, True)))
+    src = ""
+    for entry, fixed in entries.items():
+        unknown = set(fixed) - set(params)
+        if unknown:
+            raise ValueError(f"{name} has no argument {sorted(unknown)}")
+        args = ", ".join(a for a in params if a not in fixed)
+        call = ", ".join(repr(fixed[a]) if a in fixed else a for a in params)
+        src += f"def {entry}({args}):\n    {name}({call})\n\n\n"
     exec(compile(src, namespace["__file__"], "exec"), namespace)  # noqa: S102
-    entries = tuple(njit(**{**JIT, **options})(namespace[e]) for e in (base, ext))
-    for entry in entries:
-        entry.__doc__ = f":func:`{name}` for one state layout (see layout_entries)."
-    namespace[base], namespace[ext] = entries
-    return entries
+    out = {}
+    for entry, fixed in entries.items():
+        disp = njit(**{**JIT, **options})(namespace[entry])
+        consts = ", ".join(f"{a}={v!r}" for a, v in fixed.items())
+        disp.__doc__ = f":func:`{name}` with {consts} (see constant_entries)."
+        namespace[entry] = out[entry] = disp
+    return out
+
+
+GAINS = {"full": {"mixed": False, "per_axis": False},
+         "per_axis": {"mixed": False, "per_axis": True},
+         "mixed": {"mixed": True, "per_axis": False}}
+"""The gain structures an integrator's entry is compiled for (its arguments ``mixed`` and
+``per_axis``): every block with the full product, every block with the per-axis product
+(rotor.per_axis_gains), or a choice per block at run time (both compiled)."""
+
+
+def layout_control_entries(inner, namespace: dict, name: str, **options):
+    """The entries of an integrator called from Python, one per state layout, control and
+    gain structure: :func:`constant_entries` of ``inner`` with its arguments ``ext``,
+    ``sampled`` (the sampled or the continuous controller) and the gain structure's
+    (:data:`GAINS`) fixed, named ``name`` + ``_base`` or ``_ext`` (+ ``_sampled``) + ``_``
+    and the structure, by (ext, sampled, structure). A run compiles only its layout's, its
+    control's and its gains' code."""
+    names = {(ext, sampled, gains):
+             f"{name}_{'ext' if ext else 'base'}{'_sampled' if sampled else ''}_{gains}"
+             for ext in (False, True) for sampled in (False, True) for gains in GAINS}
+    entries = constant_entries(inner, namespace, {
+        n: {"ext": ext, "sampled": sampled, **GAINS[gains]}
+        for (ext, sampled, gains), n in names.items()}, **options)
+    return {key: entries[n] for key, n in names.items()}
 
 
 def when(flag, default, func, *args):

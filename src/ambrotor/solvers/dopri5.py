@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from ..model.jit import JIT, JIT_INLINE, JIT_KERNEL, layout_entries, njit, not_finite
+from ..model.jit import JIT, JIT_INLINE, JIT_KERNEL, JIT_SPLICE, layout_entries, njit, not_finite
 from ..model.layout import (
     N_STATES,
     N_STATES_EXT,
@@ -228,7 +228,7 @@ def dopri5_run(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u
     entry(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats)
 
 
-@njit(**JIT_INLINE)
+@njit(**JIT_SPLICE)
 def _dopri5_2d(y, p, spec, n_samples, dt, sampled, rtol, atol, acc, rec_y, rec_u, stats, ext):
     """:func:`dopri5_run` for the state layout ``ext`` (a constant)."""
     K, work = dopri5_work(y.shape[0])

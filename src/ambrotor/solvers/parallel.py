@@ -8,10 +8,11 @@ import math
 
 import numpy as np
 
-from ..model.jit import JIT, JIT_INLINE, layout_entries, njit
+from ..model.jit import JIT, JIT_INLINE, JIT_SPLICE, layout_control_entries, layout_entries, njit
 from ..model.layout import (
     has_extension_rows,
 )
+from ..model.rotor import gain_structure
 from . import metrics
 from .dopri5 import dopri5_kernel, dopri5_work
 from .rk4 import rk4_block_kernel, rk4_work
@@ -19,8 +20,9 @@ from .scheduling import run_guided
 from .stages import BLOCK, empty_aligned
 
 
-@njit(**JIT)
-def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out, ext):
+@njit(**JIT_SPLICE)
+def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out, ext, mixed,
+                     per_axis):
     """RK4 of runs lo .. lo+BLOCK-1 of a batch, as one block of constant width BLOCK.
 
     The block is copied into contiguous flat arrays (the tail padded with copies of the last
@@ -46,14 +48,15 @@ def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out
     acc = empty_aligned(metrics.N_ACC * BLOCK)
     ob = empty_aligned(metrics.N_INDICES * BLOCK)
     rk4_block_kernel(yb, pb, sb, acc, min(n_here, n_samples), dt, substeps, sampled, ctl,
-                      np.empty((0, ns)), np.empty((0, 4)), rk4_work(BLOCK, ns), ext)
+                      np.empty((0, ns)), np.empty((0, 4)), rk4_work(BLOCK, ns), ext, mixed,
+                      per_axis)
     metrics.finalize_flat(sb, acc, ob, BLOCK)
     for k in range(min(BLOCK, N - lo)):
         for j in range(metrics.N_INDICES):
             out[j, lo + k] = ob[j * BLOCK + k]
 
 
-@njit(**JIT)
+@njit(**JIT_SPLICE)
 def _dopri5_single(y0, p, spec, i, n_samples, dt, sampled, rtol, atol, out, ext):
     """DOPRI5 of run ``i`` of a batch (state layout ``ext``, a constant); indices into
     column ``i`` of ``out``."""
@@ -103,10 +106,10 @@ def run_batch(y0, p, spec, n_samples, dt, substeps, sampled, ctl, method, rtol, 
     """
     ext = has_extension_rows(y0, p)
     if method == 0:
-        entry = _rk4_blocks_ext if ext else _rk4_blocks
+        entry = RK4_BLOCKS[ext, bool(sampled), gain_structure(p, BLOCK)]
 
         def work(lo, hi):
-            entry(y0, p, spec, lo, hi, n_samples, dt, substeps, sampled, ctl, out)
+            entry(y0, p, spec, lo, hi, n_samples, dt, substeps, ctl, out)
 
         run_guided(work, (y0.shape[1] + BLOCK - 1) // BLOCK)
     else:
@@ -118,16 +121,17 @@ def run_batch(y0, p, spec, n_samples, dt, substeps, sampled, ctl, method, rtol, 
         run_guided(work, y0.shape[1])
 
 
-@njit(**JIT_INLINE)
-def _rk4_block_range(y0, p, spec, b0, b1, n_samples, dt, substeps, sampled, ctl, out, ext):
+@njit(**JIT_SPLICE)
+def _rk4_block_range(y0, p, spec, b0, b1, n_samples, dt, substeps, sampled, ctl, out, ext,
+                     mixed, per_axis):
     """RK4 of blocks ``b0 .. b1 - 1`` (runs ``b0 * BLOCK`` on) of a batch (state layout
-    ``ext``, a constant)."""
+    ``ext``, control ``sampled``, gain structure ``mixed``, ``per_axis``: constants)."""
     for blk in range(b0, b1):
         _rk4_fixed_block(y0, p, spec, blk * BLOCK, n_samples, dt, substeps, sampled, ctl, out,
-                         ext)
+                         ext, mixed, per_axis)
 
 
-@njit(**JIT_INLINE)
+@njit(**JIT_SPLICE)
 def _dopri5_run_range(y0, p, spec, i0, i1, n_samples, dt, sampled, rtol, atol, out, ext):
     """DOPRI5 of runs ``i0 .. i1 - 1`` of a batch, one at a time (state layout ``ext``)."""
     for i in range(i0, i1):
@@ -136,7 +140,7 @@ def _dopri5_run_range(y0, p, spec, i0, i1, n_samples, dt, sampled, rtol, atol, o
 
 # the entries run_batch calls from its threads, without the GIL (see solvers.scheduling),
 # one per state layout (see model.jit.layout_entries)
-_rk4_blocks, _rk4_blocks_ext = layout_entries(_rk4_block_range, globals(), "_rk4_blocks",
-                                              "_rk4_blocks_ext", nogil=True)
+RK4_BLOCKS = layout_control_entries(_rk4_block_range, globals(), "_rk4_blocks", nogil=True)
+"""The RK4 entries by (ext, sampled) (see model.jit.layout_control_entries)."""
 _dopri5_runs, _dopri5_runs_ext = layout_entries(_dopri5_run_range, globals(), "_dopri5_runs",
                                                 "_dopri5_runs_ext", nogil=True)

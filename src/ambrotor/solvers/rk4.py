@@ -27,7 +27,7 @@ from ..model.bending import (
     kept_modes,
     modal_propagators,
 )
-from ..model.jit import JIT, JIT_INLINE, JIT_KERNEL, layout_entries, njit, when
+from ..model.jit import JIT, JIT_INLINE, JIT_KERNEL, JIT_SPLICE, layout_control_entries, njit, when
 from ..model.layout import (
     NB_MAX,
     S_EX,
@@ -37,6 +37,7 @@ from ..model.layout import (
     has_extension_rows,
 )
 from ..model.rotor import (
+    gain_structure,
     per_axis_gains,
     unbalance_phase_flat,
 )
@@ -276,8 +277,22 @@ def _propagators_if_bending(p, h, lin, ns, n):
 
 
 @njit(**JIT_INLINE)
+def _sample(sample_control, measuring, delayed, per_axis, ph1, y, p, spec, ctl, i, meas, u,
+            u_next, n, ext):
+    """The sampled controller at sample ``i`` (see :func:`_rk4_core`): it reads the sensors
+    once per period and holds its output (one period later with a computation delay)."""
+    if measuring:
+        measure(y, p, spec, ctl, i, meas, n)
+    if delayed:
+        for j in range(4 * n):
+            u[j] = u_next[j]
+    # (without a delay straight into the held voltages: no copy)
+    sample_control(per_axis, ph1, y, p, meas, u_next if delayed else u, n, ext)
+
+
+@njit(**JIT_SPLICE)
 def _rk4_core(step_fn, sample_control, y, p, spec, acc, n, n_samples, dt, substeps, sampled,
-              ctl, rec_y, rec_u, work, ext):
+              ctl, rec_y, rec_u, work, ext, mixed, per_axis):
     """Fixed-step RK4 of a block of ``n`` runs on flattened arrays (see rk4_block).
 
     The sample loop around ``step_fn`` (one RK4 step, the physics): the sampled
@@ -309,7 +324,9 @@ def _rk4_core(step_fn, sample_control, y, p, spec, acc, n, n_samples, dt, subste
     delayed = ctl[C_DELAY] != 0.0
     measuring = ctl[C_NOISE] > 0.0 or ctl[C_LSB] > 0.0
     metrics.init_flat(acc, n)
-    per_axis = per_axis_gains(p, n)
+    # the gain structure (constants, model.jit.GAINS): the product every block uses, or
+    # one chosen for this block
+    per_axis = when(mixed, per_axis, per_axis_gains, p, n)
     if not (sampled and delayed):
         # (with a computation delay nothing is computed yet: the amplifier holds the bias)
         control_block(per_axis, ph1, y, p, meas, u, n, ext)
@@ -319,16 +336,9 @@ def _rk4_core(step_fn, sample_control, y, p, spec, acc, n, n_samples, dt, subste
     for i in range(n_samples):
         if step % PHASE_RESYNC == 0:
             unbalance_phase_flat(step * h, p, ph1, n)
-        if sampled:
-            # The sampled controller reads the sensors once per period and holds its output
-            # (one period later with a computation delay).
-            if measuring:
-                measure(y, p, spec, ctl, i, meas, n)
-            if delayed:
-                for j in range(4 * n):
-                    u[j] = u_next[j]
-            # (without a delay straight into the held voltages: no copy)
-            sample_control(per_axis, ph1, y, p, meas, u_next if delayed else u, n, ext)
+        # (sampled: a constant, so a continuous run does not compile the sampled controller)
+        when(sampled, None, _sample, sample_control, measuring, delayed, per_axis, ph1, y, p,
+             spec, ctl, i, meas, u, u_next, n, ext)
         for k in range(n):
             # 0 for runs that finished or touched down: their state stays frozen, so no
             # NaN of theirs reaches a neighbour.
@@ -377,13 +387,15 @@ def rk4_block(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec
     rec_y, rec_u : ndarray, shape (n_rec, ns) and (n_rec, 4)
         Recorded states and voltages of the first run at every sample (n_rec may be 0).
     """
-    entry = _rk4_columns_ext if has_extension_rows(y, p) else _rk4_columns_base
-    entry(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u)
+    entry = RK4_COLUMNS[has_extension_rows(y, p), bool(sampled), gain_structure(p, 1)]
+    entry(y, p, spec, n_samples, dt, substeps, ctl, acc, rec_y, rec_u)
 
 
-@njit(**JIT_INLINE)
-def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u, ext):
-    """:func:`rk4_block` for the state layout ``ext`` (a constant)."""
+@njit(**JIT_SPLICE)
+def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u, ext,
+                 mixed, per_axis):
+    """:func:`rk4_block` for the state layout ``ext``, the control ``sampled`` and the gain
+    structure ``mixed``, ``per_axis`` (constants, model.jit.GAINS)."""
     # One run at a time, compiled for a block width of exactly one (the batch has its own
     # copy for BLOCK runs); only the first run is recorded.
     ns = y.shape[0]
@@ -403,16 +415,16 @@ def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, 
             sk[j] = spec[j, k]
         n_rec = rec_y.shape[0] if k == 0 else 0
         _rk4_single(yk, pk, sk, acck, n_samples, dt, substeps, sampled, ctl, rec_y[:n_rec],
-                    rec_u[:n_rec], work, ext)
+                    rec_u[:n_rec], work, ext, mixed, per_axis)
         for j in range(ns):
             y[j, k] = yk[j]
         for j in range(acc.shape[0]):
             acc[j, k] = acck[j]
 
 
-# the entries called from Python, one per state layout (see model.jit.layout_entries)
-_rk4_columns_base, _rk4_columns_ext = layout_entries(_rk4_columns, globals(), "_rk4_columns_base",
-                                                     "_rk4_columns_ext")
+RK4_COLUMNS = layout_control_entries(_rk4_columns, globals(), "_rk4_columns")
+"""The single-run entries by (ext, sampled, gain structure): a run compiles only its
+layout's, its control's and its gains' code."""
 
 
 @njit(**JIT)
@@ -437,15 +449,15 @@ def rk4_work(n, ns):
 
 @njit(**JIT_KERNEL)
 def _rk4_single(y, p, spec, acc, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u, work,
-                ext):
+                ext, mixed, per_axis):
     """:func:`_rk4_core` for one run (flat arrays); no reference counting (see model.jit)."""
     _rk4_core(_rk4_step_inline, control_block_inline, y, p, spec, acc, 1, n_samples, dt, substeps,
-              sampled, ctl, rec_y, rec_u, work, ext)
+              sampled, ctl, rec_y, rec_u, work, ext, mixed, per_axis)
 
 
 @njit(**JIT_KERNEL)
 def rk4_block_kernel(y, p, spec, acc, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u,
-                      work, ext):
+                      work, ext, mixed, per_axis):
     """:func:`_rk4_core` for a block of exactly BLOCK runs (rec_y, rec_u: empty)."""
     _rk4_core(_rk4_step, control_block, y, p, spec, acc, BLOCK, n_samples, dt, substeps,
-              sampled, ctl, rec_y, rec_u, work, ext)
+              sampled, ctl, rec_y, rec_u, work, ext, mixed, per_axis)
