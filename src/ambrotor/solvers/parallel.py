@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from ..model.jit import JIT, JIT_INLINE, JIT_SPLICE, layout_control_entries, layout_entries, njit
+from ..model.jit import JIT_SPLICE, layout_control_entries, layout_entries, njit
 from ..model.layout import (
     has_extension_rows,
 )
