@@ -36,7 +36,7 @@ def _figures() -> list[str]:
         _ratios(r["batch_speedup_vs_jax_naive"], cpu["jax_naive"], core["jax_naive"]),
         f"{_int(d['batch']['numpy_runs_per_s'])} runs/s",
         _ratios(r["batch_speedup_vs_numpy"], cpu["numpy"], core["numpy"]),
-        f"{r['startup_s']:.2f} s",
+        f"{r['startup_s']:.2f} s / {r['startup_daemon_s']:.2f} s",
         f"{r['compile_s']:.1f} s / {r['compile_batch_s']:.1f} s",
     ]
 
