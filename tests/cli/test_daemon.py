@@ -189,3 +189,44 @@ def test_folder_others_can_read_is_refused(own_folder):
         assert status == 2 and err.count("\n") == 1 and "mode 0700" in err, err
     assert _run(["design", "--json"], env)[0] == 0  # commands run in-process
     folder.chmod(0o700)
+
+
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` (Linux /proc)."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as f:
+                    fields = f.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid:
+                found.append(int(entry))
+    return found
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="finds the command's process in /proc")
+def test_command_killed_in_the_daemon_is_one_error_line(daemon_env, tmp_path):
+    """The caller of a command whose process in the daemon dies without a status (here
+    SIGKILL) exits with status 1 and one line, not a hang or a traceback."""
+    (daemon,) = [d for d in _status(daemon_env)["daemons"] if d["current"]]
+    assert _children(daemon["pid"]) == []
+    env = {**daemon_env, "AMBROTOR_SWEEP_TEST_DELAY": "0.5"}  # a sweep of several seconds
+    proc = subprocess.Popen([*DAEMON_COMMAND, "sweep", "--grid", "amplitude=1e-5:1e-4:40",
+                             "--out", "o", "--no-progress"], env=env, cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not _children(daemon["pid"]) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        (child,) = _children(daemon["pid"])
+        time.sleep(0.5)
+        os.kill(child, signal.SIGKILL)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1
+    assert err.splitlines() == ["ambrotor: error: the daemon's process for this command "
+                                "ended without an exit status"]
