@@ -79,7 +79,9 @@ TARGETS = {
     "single_speedup_vs_scipy": (">=", 50.0),
     "batch_runs_per_s": (">=", 10000.0),
     "batch_speedup_vs_numpy": (">=", 25.0),
-    "batch_speedup_vs_jax": (">=", 10.0),
+    # against the strong (expert-form) JAX baseline: issue 19's goal; the first benchmark's
+    # 10x was set against the naive jit(vmap(RK4)) one, which the strong one replaced
+    "batch_speedup_vs_jax": (">=", 3.0),
 }
 
 # --------------------------------------------------------------------------------------
