@@ -286,7 +286,8 @@ def _daemon_options(p):
         "about 1.5 s, with the same output, files and exit status. It serves the "
         "installation it was started from, and stops after --idle-minutes without a "
         "command. AMBROTOR_DAEMON=off runs a command in-process.")
-    p.add_argument("action", choices=["start", "stop", "status"])
+    p.add_argument("action", choices=["start", "stop", "status"],
+                   help="start this installation's daemon, stop it, or list this user's")
     p.add_argument("--idle-minutes", type=float, default=daemon.DEFAULT_IDLE_MINUTES,
                    metavar="MIN", help="start: stop after this long without a command, min "
                                        f"(default {daemon.DEFAULT_IDLE_MINUTES:g})")
