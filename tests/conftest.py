@@ -323,10 +323,15 @@ def daemon_env(tmp_path_factory):
                    timeout=60)
 
 
-def daemon_commands(env) -> int:
-    """How many commands the daemon of ``env`` has run (-1: none serves this installation)."""
+def daemon_status(env) -> dict:
+    """``ambrotor daemon status --json`` under ``env``."""
     proc = subprocess.run([*DAEMON_COMMAND, "daemon", "status", "--json"], env=env,
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
-    current = [w for w in json.loads(proc.stdout)["daemons"] if w["current"]]
+    return json.loads(proc.stdout)
+
+
+def daemon_commands(env) -> int:
+    """How many commands the daemon of ``env`` has run (-1: none serves this installation)."""
+    current = [w for w in daemon_status(env)["daemons"] if w["current"]]
     return current[0]["commands"] if current else -1

@@ -13,7 +13,7 @@ import subprocess
 import time
 
 import pytest
-from conftest import DAEMON_COMMAND, daemon_commands
+from conftest import DAEMON_COMMAND, daemon_commands, daemon_status
 
 from ambrotor.cli import daemon
 
@@ -94,12 +94,6 @@ def test_other_numba_settings_run_in_process(daemon_env):
     assert daemon_commands(daemon_env) == before
 
 
-def _status(env):
-    status, out, err = _run(["daemon", "status", "--json"], env)
-    assert status == 0, err
-    return json.loads(out)
-
-
 @pytest.fixture
 def own_folder(tmp_path):
     folder = tmp_path / "w"
@@ -114,14 +108,14 @@ def test_start_status_stop(own_folder):
     assert _run(["daemon", "status"], env)[1] == "no daemon running\n"
     status, out, err = _run(["daemon", "start", "--idle-minutes", "5"], env)
     assert status == 0 and "daemon started" in out, err
-    (record,) = _status(env)["daemons"]
+    (record,) = daemon_status(env)["daemons"]
     assert record["current"] and record["idle_minutes"] == 5.0 and record["commands"] == 0
     status, out, _ = _run(["daemon", "start"], env)
     assert status == 0 and f"already running: pid {record['pid']}" in out
     assert (folder / f"daemon-{record['key']}.sock").exists()
     status, out, _ = _run(["daemon", "stop"], env)
     assert (status, out) == (0, f"stopped: pid {record['pid']}\n")
-    assert _status(env)["daemons"] == []
+    assert daemon_status(env)["daemons"] == []
     assert sorted(p.suffix for p in folder.iterdir()) == [".log"]
     status, out, _ = _run(["daemon", "stop"], env)
     assert (status, out) == (0, "stopped: none\n")
@@ -132,13 +126,13 @@ def test_start_replaces_a_daemon_of_older_sources_or_settings(own_folder):
     it, ``stop`` stops it."""
     folder, env = own_folder
     assert _run(["daemon", "start"], env)[0] == 0
-    (old,) = _status(env)["daemons"]
+    (old,) = daemon_status(env)["daemons"]
     other = {**env, "NUMBA_BOUNDSCHECK": "0"}  # another fingerprint, as after an edit
-    assert [d["current"] for d in _status(other)["daemons"]] == [False]
+    assert [d["current"] for d in daemon_status(other)["daemons"]] == [False]
     assert "serves other sources or settings" in _run(["daemon", "status"], other)[1]
     status, out, err = _run(["daemon", "start"], other)
     assert status == 0 and "daemon started" in out, err
-    (new,) = _status(other)["daemons"]
+    (new,) = daemon_status(other)["daemons"]
     assert new["current"] and new["pid"] != old["pid"] and new["key"] != old["key"]
     assert _run(["daemon", "stop"], env)[1] == f"stopped: pid {new['pid']}\n"
 
@@ -146,29 +140,29 @@ def test_start_replaces_a_daemon_of_older_sources_or_settings(own_folder):
 def test_killed_daemon_falls_back_and_restarts(own_folder):
     folder, env = own_folder
     assert _run(["daemon", "start"], env)[0] == 0
-    (record,) = _status(env)["daemons"]
+    (record,) = daemon_status(env)["daemons"]
     os.kill(record["pid"], signal.SIGKILL)
     deadline = time.monotonic() + 10
-    while _status(env)["daemons"] and time.monotonic() < deadline:
+    while daemon_status(env)["daemons"] and time.monotonic() < deadline:
         time.sleep(0.05)
     assert (folder / f"daemon-{record['key']}.sock").exists()  # left behind
     status, out, err = _run(["design", "--json"], env)             # runs in-process
     assert status == 0, err
     status, out, err = _run(["daemon", "start"], env)
     assert status == 0 and "daemon started" in out, err
-    (again,) = _status(env)["daemons"]
+    (again,) = daemon_status(env)["daemons"]
     assert again["pid"] != record["pid"]
     assert _run(["design", "--json"], env)[0] == 0
-    assert _status(env)["daemons"][0]["commands"] == 1
+    assert daemon_status(env)["daemons"][0]["commands"] == 1
 
 
 def test_idle_daemon_stops(own_folder):
     folder, env = own_folder
     assert _run(["daemon", "start", "--idle-minutes", "0.002"], env)[0] == 0
     deadline = time.monotonic() + 60  # it looks at its idle time every 10 s
-    while _status(env)["daemons"] and time.monotonic() < deadline:
+    while daemon_status(env)["daemons"] and time.monotonic() < deadline:
         time.sleep(0.2)
-    assert _status(env)["daemons"] == []
+    assert daemon_status(env)["daemons"] == []
     assert not list(folder.glob("*.sock"))
 
 
@@ -210,7 +204,7 @@ def _children(pid: int) -> list[int]:
 def test_command_killed_in_the_daemon_is_one_error_line(daemon_env, tmp_path):
     """The caller of a command whose process in the daemon dies without a status (here
     SIGKILL) exits with status 1 and one line, not a hang or a traceback."""
-    (daemon,) = [d for d in _status(daemon_env)["daemons"] if d["current"]]
+    (daemon,) = [d for d in daemon_status(daemon_env)["daemons"] if d["current"]]
     assert _children(daemon["pid"]) == []
     env = {**daemon_env, "AMBROTOR_SWEEP_TEST_DELAY": "0.5"}  # a sweep of several seconds
     proc = subprocess.Popen([*DAEMON_COMMAND, "sweep", "--grid", "amplitude=1e-5:1e-4:40",

@@ -261,13 +261,13 @@ def cmd_daemon(args) -> int:
         elif args.action == "stop":
             pids = daemon.stop(every=args.all)
             print("stopped: " + (", ".join(f"pid {p}" for p in pids) if pids else "none"))
+        elif args.json:
+            print_json(daemon.status())
         else:
             state = daemon.status()
-            if args.json:
-                print_json(state)
-            elif not state["daemons"]:
+            if not state["daemons"]:
                 print("no daemon running")
-            for w in [] if args.json else state["daemons"]:
+            for w in state["daemons"]:
                 which = ("serves this installation" if w["current"]
                          else "serves other sources or settings")
                 started = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(w["started"]))
