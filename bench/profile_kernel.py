@@ -14,7 +14,8 @@ used among the batch path's kernels (``KERNELS``) and their machine code; each s
 of compiled code is then given to the listed function that starts last before it
 (within the code dumped for it: up to the next listed start, the end of its memory
 mapping, or CODE_BYTES). Per function it prints the share of the samples, and how many of
-them fall on 512-bit (zmm) instructions versus scalar ones (``v...sd``): a vectorised
+them fall on vector instructions (ymm or zmm registers: AVX2 or AVX-512) versus scalar
+ones (``v...sd``): a vectorised
 loop that falls back to its scalar copy at run time (the compiler's overlap check between
 arrays failing) shows up as scalar samples. Samples in code perf cannot name and that is
 none of the listed functions' count as "(other compiled code)". Needs ``perf`` and
@@ -85,8 +86,10 @@ def child(runs: int, sampled: bool, repeats: int, out: Path, single: bool = Fals
         call()
     per_step = (time.perf_counter() - t0) / repeats / runs / steps * 1e9
     print(f"{per_step:.1f} ns per run and sample (one thread, under perf)", flush=True)
-    kernels = [rk4._rk4_columns_base, rk4._rk4_single,
-               parallel._rk4_blocks, parallel._rk4_fixed_block,
+    # the entries called from Python (one per layout, control and gain structure) and
+    # what they call
+    kernels = [*rk4.RK4_COLUMNS.values(), rk4._rk4_single,
+               *parallel.RK4_BLOCKS.values(), parallel._rk4_fixed_block,
                rk4.rk4_block_kernel, rk4._rk4_step, stages.stage,
                stages.update_metrics, hardware.measure, metrics.finalize,
                rotor.control_voltages_flat_call, rotor.control_voltages_per_axis_call,
@@ -126,19 +129,22 @@ def short_name(mangled: str) -> str:
     return ".".join(names) or mangled[:40]
 
 
-def instruction_kinds(path: Path, base: int) -> dict:
-    """Address -> 'zmm' / 'scalar' / 'other' for the dumped code at ``path``."""
+def instruction_kinds(path: Path, base: int) -> tuple[dict, dict]:
+    """Address -> 'vector' (on ymm or zmm registers: AVX2 or AVX-512) / 'scalar' /
+    'other', and address -> instruction text, for the dumped code at ``path``."""
     dis = subprocess.run(["objdump", "-D", "-b", "binary", "-m", "i386:x86-64",
                           f"--adjust-vma={base:#x}", str(path)],
                          capture_output=True, text=True, check=True).stdout
-    kinds = {}
+    kinds, text = {}, {}
     for line in dis.splitlines():
         m = re.match(r"\s+([0-9a-f]+):\s+(?:[0-9a-f]{2} )+\s*(.*)", line)
         if m:
             ins = m.group(2)
-            kinds[int(m.group(1), 16)] = ("zmm" if "zmm" in ins else
-                                          "scalar" if re.match(r"v\w+sd\b", ins) else "other")
-    return kinds
+            addr = int(m.group(1), 16)
+            kinds[addr] = ("vector" if "zmm" in ins or "ymm" in ins else
+                           "scalar" if re.match(r"v\w+sd\b", ins) else "other")
+            text[addr] = ins
+    return kinds, text
 
 
 def main(argv=None) -> int:
@@ -149,6 +155,8 @@ def main(argv=None) -> int:
     ap.add_argument("--single", action="store_true",
                     help="the single run (simulate, 1 s, series kept) instead of the batch")
     ap.add_argument("--config", help="a configuration file (default: the l75 preset)")
+    ap.add_argument("--hot", type=int, default=0, metavar="N",
+                    help="also list the N instructions with the most samples")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
@@ -169,9 +177,12 @@ def main(argv=None) -> int:
         funcs = sorted((int(a, 16), int(size), name) for a, size, name in
                        (line.split() for line in open(tmp / "functions.txt")))
         starts = [a for a, _, _ in funcs]
-        kinds = {}
+        kinds, text = {}, {}
         for a, _, _ in funcs:
-            kinds.update(instruction_kinds(tmp / f"{a:x}.bin", a))
+            k, t = instruction_kinds(tmp / f"{a:x}.bin", a)
+            kinds.update(k)
+            text.update(t)
+        per_ip = collections.Counter()
         per_function = collections.Counter()
         per_kind = collections.defaultdict(collections.Counter)
         total = 0
@@ -188,11 +199,19 @@ def main(argv=None) -> int:
             name = short_name(funcs[i][2])
             per_function[name] += 1
             per_kind[name][kinds.get(ip, "other")] += 1
+            per_ip[ip] += 1
     print(f"{total} samples in compiled code")
-    print(f"{'share':>6}  {'zmm':>6} {'scalar':>6}  function")
+    print(f"{'share':>6}  {'vector':>6} {'scalar':>6}  function")
     for name, count in per_function.most_common():
         k = per_kind[name]
-        print(f"{100 * count / total:5.1f}%  {k['zmm']:6d} {k['scalar']:6d}  {name}")
+        print(f"{100 * count / total:5.1f}%  {k['vector']:6d} {k['scalar']:6d}  {name}")
+    if args.hot:
+        # (a timer sample lands on the instruction after the one that stalled, roughly)
+        print(f"\nthe {args.hot} instructions with the most samples:")
+        for ip, count in per_ip.most_common(args.hot):
+            i = bisect.bisect_right(starts, ip) - 1
+            print(f"{100 * count / total:5.2f}%  {ip - starts[i]:+7x} "
+                  f"{short_name(funcs[i][2]).rsplit('.', 1)[-1]:<16} {text.get(ip, '?')}")
     return 0
 
 

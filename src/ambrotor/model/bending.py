@@ -121,11 +121,17 @@ def kept_modes(p, n):
 
 
 @njit(**JIT_INLINE)
-def bending_rates(phase, y, p, dy, n):
+def bending_rates(phase, y, p, dy, n, exponential):
     """The flexible rotor's rows of a block of ``n`` runs (model.flexible), after the lane
     has written the rigid-body rows and :func:`bending_scratch`: the bending modes' rates,
     and what the bending adds to the rigid-body rows (the gyroscopic coupling of the tilts
     to the modes, the integrals of what the sensors read).
+
+    ``exponential``: the integrator solves each mode's own linear part exactly (solvers.rk4,
+    with :func:`modal_propagators`), so leave it out: the modes' rows get N = f - A y,
+    A = [[0, 1], [-omega^2, -2 zeta omega]], i.e. 0 for the coordinates and the rates less
+    their stiffness and damping terms. Computed directly rather than as f less A y
+    afterwards: one pass less, and no cancellation of omega^2 eta against the forces.
 
     Passes of their own over the block's kept modes, each a loop over the runs: inside the
     lane, the bending's hundreds of distinct array rows are more than the compiler's
@@ -162,12 +168,16 @@ def bending_rates(phase, y, p, dy, n):
             k2 = p[(P_FLEX_K + i) * n + k]
             c = p[(P_FLEX_C + i) * n + k]
             u = p[(P_FLEX_U + i) * n + k] * (w * w)
-            dy[(S_VEX + i) * n + k] = (fa * fA + fb * fB + fc * p[P_FX * n + k]
-                                       + u * phase[k] - c * vex - k2 * ex
-                                       - w * gph * y[S_VPH * n + k])
-            dy[(S_VEY + i) * n + k] = (fa * gA + fb * gB + fc * p[P_FY * n + k]
-                                       + u * phase[n + k] - c * vey - k2 * ey
-                                       + w * gth * y[S_VTH * n + k])
+            nx = (fa * fA + fb * fB + fc * p[P_FX * n + k] + u * phase[k]
+                  - w * gph * y[S_VPH * n + k])
+            ny = (fa * gA + fb * gB + fc * p[P_FY * n + k] + u * phase[n + k]
+                  + w * gth * y[S_VTH * n + k])
+            if exponential:
+                dy[(S_VEX + i) * n + k] = nx
+                dy[(S_VEY + i) * n + k] = ny
+            else:
+                dy[(S_VEX + i) * n + k] = nx - c * vex - k2 * ex
+                dy[(S_VEY + i) * n + k] = ny - c * vey - k2 * ey
             wj = w * p[P_INV_JR * n + k]
             dy[S_VTH * n + k] -= wj * gth * vey
             dy[S_VPH * n + k] += wj * gph * vex
@@ -195,17 +205,21 @@ def bending_rates(phase, y, p, dy, n):
             dy[(S_VEY + i) * n + k] = 0.0
     for i in range(NB_MAX):  # the coordinates' rates, over the scratch rows last
         for k in range(n):
-            dy[(S_EX + i) * n + k] = y[(S_VEX + i) * n + k]
-            dy[(S_EY + i) * n + k] = y[(S_VEY + i) * n + k]
+            # (exponential: the rate of a coordinate is all linear part; the modes not kept
+            # have A = 0 but their rows, 0 from the start, stay 0)
+            dy[(S_EX + i) * n + k] = 0.0 if exponential else y[(S_VEX + i) * n + k]
+            dy[(S_EY + i) * n + k] = 0.0 if exponential else y[(S_VEY + i) * n + k]
 
 
-N_PROPAGATOR = 31
-"""Rows per bending mode of :func:`modal_propagators`'s output: seven 2x2 matrices of the
-mode's linear part A = [[0, 1], [-omega^2, -2 zeta omega]] over a step h (4 rows each,
-row-major; phi_k the exponential-integrator functions, phi_1(z) = (e^z - 1)/z, ...):
-E = exp(A h), F = exp(A h/2), Q = (h/2) phi_1(A h/2), R = (F - I) Q,
-P1 = h (phi_1 - 3 phi_2 + 4 phi_3)(A h), P2 = 2 h (phi_2 - 2 phi_3)(A h),
-P3 = h (4 phi_3 - phi_2)(A h) (rows 0-27), then the entries a12, a21, a22 of A (28-30)."""
+N_PROPAGATOR = 18
+"""Rows per bending mode of :func:`modal_propagators`'s output, for the mode's linear part
+A = [[0, 1], [-omega^2, -2 zeta omega]] over a step h (phi_k the exponential-integrator
+functions, phi_1(z) = (e^z - 1)/z, ...): the 2x2 matrices E = exp(A h) (rows 0-3) and
+F = exp(A h/2) (4-7), row-major, then the second columns of Q = (h/2) phi_1(A h/2)
+(8-9), R = (F - I) Q (10-11), P1 = h (phi_1 - 3 phi_2 + 4 phi_3)(A h) (12-13),
+P2 = 2 h (phi_2 - 2 phi_3)(A h) (14-15) and P3 = h (4 phi_3 - phi_2)(A h) (16-17): these
+multiply the modes' N = f - A y, whose coordinate row is 0 (:func:`bending_rates`), so
+only their second columns matter."""
 
 PROPAGATOR_SIZE = N_PROPAGATOR * NB_MAX
 """Rows of :func:`modal_propagators`'s output per run."""
@@ -235,16 +249,25 @@ def _phi(z):
 
 
 @njit(**JIT_INLINE)
-def _matrix(f, alpha, wd, omega2, out, at, n):
+def _matrix(f, alpha, wd, omega2, out, at, n, column):
     """f(A) of the 2x2 A = [[0, 1], [-omega2, -2 alpha]] from f at its eigenvalue
     -alpha + i wd: f(A) = Re f I + Im f / wd (A + alpha I) (A real, f real on the real
-    axis), into out[at], out[at + n], out[at + 2n], out[at + 3n] (row-major)."""
+    axis), into out[at], out[at + n], out[at + 2n], out[at + 3n] (row-major); ``column``:
+    its second column only, into out[at], out[at + n]."""
     fr = f.real
     fi = f.imag / wd
+    if column:
+        out[at] = fi
+        out[at + n] = fr - fi * alpha
+        return
     out[at] = fr + fi * alpha
     out[at + n] = fi
     out[at + 2 * n] = -fi * omega2
     out[at + 3 * n] = fr - fi * alpha
+
+
+PROPAGATOR_ROWS = (0, 4, 8, 10, 12, 14, 16)
+"""First row of each of E, F, Q, R, P1, P2, P3 in a mode's :data:`N_PROPAGATOR` rows."""
 
 
 @njit(**JIT_KERNEL)
@@ -254,11 +277,11 @@ def modal_propagators(p, h, out, n):
     rest (bearing forces, gyroscopic coupling, unbalance) numerically: an exponential
     integrator, stable and free of numerical damping for any h omega.
 
-    ``out`` (PROPAGATOR_SIZE * n): for mode i of run k, rows N_PROPAGATOR*i + 0..30 (see
-    :data:`N_PROPAGATOR`). A mode the run does not keep gets A = 0 (E = F = I, R = 0,
-    Q = h/2 I, P1 = P3 = h/6 I, P2 = h/3 I: classical RK4, and its rows are held, as
-    :func:`bending_rates` holds them). The modal damping ratio is below 1 (the
-    configuration's bound): the eigenvalues are -alpha +- i wd, wd > 0."""
+    ``out`` (PROPAGATOR_SIZE * n): for mode i of run k, rows N_PROPAGATOR*i + 0..17 (see
+    :data:`N_PROPAGATOR`). A mode the run does not keep gets A = 0 (E = F = I, and the
+    columns of Q = h/2 I, R = 0, P1 = P3 = h/6 I, P2 = h/3 I: classical RK4); its rows,
+    0 from the start, stay 0. The modal damping ratio is below 1 (the configuration's
+    bound): the eigenvalues are -alpha +- i wd, wd > 0."""
     for k in range(n):
         nb = int(p[P_NMODES * n + k])
         for i in range(NB_MAX):
@@ -275,18 +298,15 @@ def modal_propagators(p, h, out, n):
                 scalars = (ez, ez2, q, (ez2 - 1.0) * q, h * (p1 - 3.0 * p2 + 4.0 * p3),
                            2.0 * h * (p2 - 2.0 * p3), h * (4.0 * p3 - p2))
                 for m in range(7):
-                    _matrix(scalars[m], alpha, wd, omega2, out, at + 4 * m * n, n)
-                a12 = 1.0
+                    _matrix(scalars[m], alpha, wd, omega2, out,
+                            at + PROPAGATOR_ROWS[m] * n, n, m >= 2)
             else:
-                omega2 = 0.0
-                c = 0.0
-                a12 = 0.0
                 diag = (1.0, 1.0, 0.5 * h, 0.0, h / 6.0, h / 3.0, h / 6.0)
-                for m in range(7):
-                    out[at + 4 * m * n] = diag[m]
-                    out[at + (4 * m + 1) * n] = 0.0
-                    out[at + (4 * m + 2) * n] = 0.0
-                    out[at + (4 * m + 3) * n] = diag[m]
-            out[at + 28 * n] = a12
-            out[at + 29 * n] = -omega2
-            out[at + 30 * n] = -c
+                for m in range(2):
+                    out[at + PROPAGATOR_ROWS[m] * n] = diag[m]
+                    out[at + (PROPAGATOR_ROWS[m] + 1) * n] = 0.0
+                    out[at + (PROPAGATOR_ROWS[m] + 2) * n] = 0.0
+                    out[at + (PROPAGATOR_ROWS[m] + 3) * n] = diag[m]
+                for m in range(2, 7):
+                    out[at + PROPAGATOR_ROWS[m] * n] = 0.0
+                    out[at + (PROPAGATOR_ROWS[m] + 1) * n] = diag[m]

@@ -119,6 +119,7 @@ __all__ = [
     "control_voltages", "plant_rhs", "plant_rhs_phase", "closed_loop_rhs", "local_displacements",
     "unbalance_phase", "control_voltages_flat", "control_voltages_flat_call", "plant_rhs_flat",
     "unbalance_phase_flat", "control_voltages_per_axis_call", "per_axis_gains", "gain_structure",
+    "uses_extension",
 ]
 
 
@@ -410,7 +411,7 @@ def gain_structure(p, block: int) -> str:
 
 
 @njit(**JIT_INLINE)
-def plant_rhs_flat(phase, y, u, p, meas, dy, n, ext):
+def plant_rhs_flat(phase, y, u, p, meas, dy, n, ext, exponential):
     """Derivatives dy of a block of ``n`` runs for held voltages u (4*n).
 
     ``phase`` (4*n) holds cos(omega t), sin(omega t) (the unbalance phase) and
@@ -418,22 +419,24 @@ def plant_rhs_flat(phase, y, u, p, meas, dy, n, ext):
     time enters the model (the integrators advance them by rotation instead of calling
     trigonometric functions at every stage). ``meas`` (4*n): the sensors' measurement
     errors (m), read by the derivative filters; ``ext``: as :func:`control_voltages_flat`.
+    ``exponential``: for an integrator that solves the bending modes' own linear part
+    exactly, their rows without it (:func:`~ambrotor.model.bending.bending_rates`).
     """
     if when(ext, False, holds_bending, y.shape[0] // n):  # a flexible rotor
-        when(ext, None, _plant_rhs_bending, phase, y, u, p, meas, dy, n)
+        when(ext, None, _plant_rhs_bending, phase, y, u, p, meas, dy, n, exponential)
     else:
         for k in range(n):
             _rhs_lane(phase, y, u, p, meas, dy, k, n, ext, False)
 
 
 @njit(**JIT_INLINE)
-def _plant_rhs_bending(phase, y, u, p, meas, dy, n):
+def _plant_rhs_bending(phase, y, u, p, meas, dy, n, exponential):
     """:func:`plant_rhs_flat` of a flexible rotor's block: the lanes, then the bending rows
     (:func:`~ambrotor.model.bending.bending_rates`). A flexible rotor's rows always include
     the extension rows; where no run of the block uses them (no exact coil model, no
     derivative filter) the lanes skip them, and their rates are 0, as the extension's
     blend would give."""
-    if _uses_extension(p, n):
+    if uses_extension(p, n):
         for k in range(n):
             _rhs_lane(phase, y, u, p, meas, dy, k, n, True, True)
     else:
@@ -442,11 +445,11 @@ def _plant_rhs_bending(phase, y, u, p, meas, dy, n):
         for row in range(S_J1, S_EX):  # the coil-2 currents' and filters' rows: held
             for k in range(n):
                 dy[row * n + k] = 0.0
-    bending_rates(phase, y, p, dy, n)
+    bending_rates(phase, y, p, dy, n, exponential)
 
 
 @njit(**JIT_INLINE)
-def _uses_extension(p, n):
+def uses_extension(p, n):
     """Whether a run of the block of ``n`` uses the extension rows (the exact coil model or
     a derivative filter)."""
     used = False
@@ -487,7 +490,7 @@ _control_2d_base, _control_2d_ext = layout_entries(_control_2d, globals(), "_con
 def _plant_2d(phase, y, u, p, dy, ext):
     n = y.shape[1]
     plant_rhs_flat(phase.reshape(-1), y.reshape(-1), u.reshape(-1), p.reshape(-1),
-                   np.zeros(4 * n), dy.reshape(-1), n, ext)
+                   np.zeros(4 * n), dy.reshape(-1), n, ext, False)
 
 
 _plant_2d_base, _plant_2d_ext = layout_entries(_plant_2d, globals(), "_plant_2d_base",

@@ -116,7 +116,7 @@ def _dopri5_core(y, p, spec, acc, n_samples, dt, sampled, rtol, atol, rec_y, rec
                     acc_s += h * DOPRI5_A[s, r] * K[r, j]
                 ytmp[j] = acc_s
             unbalance_phase_flat(t + DOPRI5_C[s] * h, p, phase, 1)
-            stage(phase, ytmp, p, meas, u, sampled, per_axis, K[s], 1, ext)
+            stage(phase, ytmp, p, meas, u, sampled, per_axis, K[s], 1, ext, False)
         evals += 7 - first_stage
         first_stage = 1
         err = 0.0

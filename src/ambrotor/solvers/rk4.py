@@ -32,6 +32,7 @@ from ..model.layout import (
     NB_MAX,
     S_EX,
     S_EY,
+    S_J1,
     S_VEX,
     S_VEY,
     has_extension_rows,
@@ -40,6 +41,7 @@ from ..model.rotor import (
     gain_structure,
     per_axis_gains,
     unbalance_phase_flat,
+    uses_extension,
 )
 from . import metrics
 from .hardware import C_DELAY, C_LSB, C_NOISE, measure
@@ -81,7 +83,12 @@ def _rk4_step(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp
     # model.jit.when, so that the kernels without the extension rows do not compile them
     bending = when(ext, False, holds_bending, ns)
     nb = when(ext, 0, kept_modes, p, n)
-    rows = S_EX * n if bending else size  # the rows of classical RK4
+    # the rows of classical RK4: a flexible rotor's rigid-body, coil and controller rows,
+    # less the extension rows where no run uses them (held: rates 0, see
+    # model.rotor._plant_rhs_bending), or all
+    rows = size
+    if bending:
+        rows = (S_EX if uses_extension(p, n) else S_J1) * n
     ph1 = ph[:4 * n]
     ph2 = ph[4 * n:8 * n]
     ph3 = ph[8 * n:]
@@ -104,9 +111,9 @@ def _rk4_step(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp
         row = 4 * n * (0 if stage == 0 else (1 if stage < 3 else 2))
         for j in range(4 * n):
             phs[j] = ph[row + j]
+        # (the bending rows' derivative without the modes' linear part: exponential)
         stage_inline(phs, y if stage == 0 else ytmp, p, meas, u, sampled, per_axis, kst, n,
-                      ext)
-        when(ext, None, _modal_rest_if, bending, kst, y if stage == 0 else ytmp, lin, n, nb)
+                      ext, bending)
     w = RK4_WEIGHT[3] * h
     when(ext, None, _modal_update_if, bending, y, kst, incr, lin, frozen, n, nb)
     # Runs frozen (finished or touched down) keep their state; while none is, the update
@@ -140,22 +147,6 @@ def _mode_rows(i, plane, n):
     return (S_EY + i) * n, (S_VEY + i) * n
 
 
-@njit(**JIT_KERNEL)
-def _modal_rest(kst, ys, lin, n, nb):
-    """The bending rows of the stage derivative ``kst`` (at the stage's state ``ys``) less
-    the modes' linear part: N = f - A y, what the exponential integrator integrates; for
-    the block's ``nb`` kept modes (the others' rows stay 0), as in the two passes below."""
-    for i in range(NB_MAX):  # (constant length: see bending.bending_rates)
-        if i >= nb:
-            continue
-        r = N_PROPAGATOR * i * n
-        for plane in range(2):
-            e, v = _mode_rows(i, plane, n)
-            for k in range(n):
-                kst[e + k] -= lin[r + 28 * n + k] * ys[v + k]
-                kst[v + k] -= lin[r + 29 * n + k] * ys[e + k] + lin[r + 30 * n + k] * ys[v + k]
-
-
 @njit(**JIT_INLINE)
 def _mat(lin, at, n, k, xe, xv):
     """The 2x2 matrix of ``lin`` at rows at..at+3 (run ``k``) times (xe, xv)."""
@@ -163,13 +154,21 @@ def _mat(lin, at, n, k, xe, xv):
             lin[at + 2 * n + k] * xe + lin[at + 3 * n + k] * xv)
 
 
+@njit(**JIT_INLINE)
+def _col(lin, at, n, k, xv):
+    """The column of ``lin`` at rows at, at+1 (run ``k``) times xv: a propagator times
+    N = (0, xv) (see :data:`~ambrotor.model.bending.N_PROPAGATOR`)."""
+    return lin[at + k] * xv, lin[at + n + k] * xv
+
+
 @njit(**JIT_KERNEL)
 def _modal_stage(stage, y, kst, ytmp, incr, lin, n, nb):
     """The bending rows of the next stage's state and of the increment (ETDRK4 of Cox and
     Matthews; E, F, Q, R, P1, P2 of :func:`~ambrotor.model.bending.modal_propagators`,
-    N_n, N_a, N_b the stages' ``kst``): stage 1: a = F y + Q N_n, incr = P1 N_n (and
-    g = R N_n kept); stage 2: b = F y + Q N_a, incr += P2 N_a; stage 3:
-    c = E y + g + 2 Q N_b (= F a + Q (2 N_b - N_n)), incr += P2 N_b."""
+    N_n, N_a, N_b the stages' ``kst``, whose coordinate rows are 0): stage 1:
+    a = F y + Q N_n, incr = P1 N_n (and g = R N_n kept); stage 2: b = F y + Q N_a,
+    incr += P2 N_a; stage 3: c = E y + g + 2 Q N_b (= F a + Q (2 N_b - N_n)),
+    incr += P2 N_b."""
     for i in range(NB_MAX):  # (constant length: see bending.bending_rates)
         if i >= nb:
             continue
@@ -179,38 +178,35 @@ def _modal_stage(stage, y, kst, ytmp, incr, lin, n, nb):
             g = (PROPAGATOR_SIZE + 4 * i + 2 * plane) * n  # the scratch rows of g
             if stage == 1:
                 for k in range(n):
-                    ne = kst[e + k]
                     nv = kst[v + k]
                     fe, fv = _mat(lin, r + 4 * n, n, k, y[e + k], y[v + k])
-                    qe, qv = _mat(lin, r + 8 * n, n, k, ne, nv)
+                    qe, qv = _col(lin, r + 8 * n, n, k, nv)
                     ytmp[e + k] = fe + qe
                     ytmp[v + k] = fv + qv
-                    ie, iv = _mat(lin, r + 16 * n, n, k, ne, nv)
+                    ie, iv = _col(lin, r + 12 * n, n, k, nv)
                     incr[e + k] = ie
                     incr[v + k] = iv
-                    ge, gv = _mat(lin, r + 12 * n, n, k, ne, nv)
+                    ge, gv = _col(lin, r + 10 * n, n, k, nv)
                     lin[g + k] = ge
                     lin[g + n + k] = gv
             elif stage == 2:
                 for k in range(n):
-                    ne = kst[e + k]
                     nv = kst[v + k]
                     fe, fv = _mat(lin, r + 4 * n, n, k, y[e + k], y[v + k])
-                    qe, qv = _mat(lin, r + 8 * n, n, k, ne, nv)
+                    qe, qv = _col(lin, r + 8 * n, n, k, nv)
                     ytmp[e + k] = fe + qe
                     ytmp[v + k] = fv + qv
-                    ie, iv = _mat(lin, r + 20 * n, n, k, ne, nv)
+                    ie, iv = _col(lin, r + 14 * n, n, k, nv)
                     incr[e + k] += ie
                     incr[v + k] += iv
             else:
                 for k in range(n):
-                    ne = kst[e + k]
                     nv = kst[v + k]
                     ee, ev = _mat(lin, r, n, k, y[e + k], y[v + k])
-                    qe, qv = _mat(lin, r + 8 * n, n, k, ne, nv)
+                    qe, qv = _col(lin, r + 8 * n, n, k, nv)
                     ytmp[e + k] = ee + lin[g + k] + 2.0 * qe
                     ytmp[v + k] = ev + lin[g + n + k] + 2.0 * qv
-                    ie, iv = _mat(lin, r + 20 * n, n, k, ne, nv)
+                    ie, iv = _col(lin, r + 14 * n, n, k, nv)
                     incr[e + k] += ie
                     incr[v + k] += iv
 
@@ -229,7 +225,7 @@ def _modal_update(y, kst, incr, lin, frozen, n, nb):
                 ye = y[e + k]
                 yv = y[v + k]
                 ee, ev = _mat(lin, r, n, k, ye, yv)
-                pe, pv = _mat(lin, r + 24 * n, n, k, kst[e + k], kst[v + k])
+                pe, pv = _col(lin, r + 16 * n, n, k, kst[v + k])
                 active = frozen[k] != 0.0
                 y[e + k] = ee + incr[e + k] + pe if active else ye
                 y[v + k] = ev + incr[v + k] + pv if active else yv
@@ -239,12 +235,6 @@ def _modal_update(y, kst, incr, lin, frozen, n, nb):
 def _modal_stage_if(bending, stage, y, kst, ytmp, incr, lin, n, nb):
     if bending:
         _modal_stage(stage, y, kst, ytmp, incr, lin, n, nb)
-
-
-@njit(**JIT_INLINE)
-def _modal_rest_if(bending, kst, ys, lin, n, nb):
-    if bending:
-        _modal_rest(kst, ys, lin, n, nb)
 
 
 @njit(**JIT_INLINE)

@@ -32,17 +32,19 @@ PHASE_RESYNC = 128
 
 
 @njit(**JIT_KERNEL)
-def stage(phase, y, p, meas, u, sampled, per_axis, dy, n, ext):
+def stage(phase, y, p, meas, u, sampled, per_axis, dy, n, ext, exponential):
     """One right-hand-side evaluation of a block of ``n`` runs (the controller too, unless
     it is sampled). Compiled as a function of its own for DOPRI5, and inlined once into
     :func:`_rk4_step`: the two places the physics is compiled into the integrators; the
     loops over the runs inside vectorise for any ``n``. ``ext`` as in :func:`_rk4_step`.
     ``per_axis``: every run has per-axis gains; the continuous controller then calls the
     short product, compiled on its own (a second copy inlined here would lengthen the
-    compilation of every kernel)."""
+    compilation of every kernel). ``exponential``: the bending modes' rows without their
+    own linear part, for RK4's exponential integrator of them (see
+    :func:`~ambrotor.model.rotor.plant_rhs_flat`)."""
     # (sampled a constant in the RK4 kernels: only the control they use is compiled)
     either(sampled, _held, _stage_control, phase, y, p, meas, u, per_axis, n, ext)
-    plant_rhs_flat(phase, y, u, p, meas, dy, n, ext)
+    plant_rhs_flat(phase, y, u, p, meas, dy, n, ext, exponential)
 
 
 @njit(**JIT_INLINE)
