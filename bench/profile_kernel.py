@@ -94,7 +94,7 @@ def child(runs: int, sampled: bool, repeats: int, out: Path, single: bool = Fals
                stages.update_metrics, hardware.measure, metrics.finalize,
                rotor.control_voltages_flat_call, rotor.control_voltages_per_axis_call,
                rotor.local_displacements, rotor.unbalance_phase, rk4.rk4_work,
-               rk4._modal_rest, rk4._modal_stage, rk4._modal_update,
+               rk4._modal_stage, rk4._modal_update,
                bending.modal_propagators]
     found = {}
     for disp in kernels:
