@@ -150,8 +150,6 @@ def bending_rates(phase, y, p, dy, n, exponential):
             fB = dy[SCRATCH_FB * n + k]
             gA = dy[SCRATCH_GA * n + k]
             gB = dy[SCRATCH_GB * n + k]
-            hold_x = dy[SCRATCH_HOLD_X * n + k]
-            hold_y = dy[SCRATCH_HOLD_Y * n + k]
             w = p[P_OMEGA * n + k]
             ex = y[(S_EX + i) * n + k]
             ey = y[(S_EY + i) * n + k]
@@ -178,25 +176,49 @@ def bending_rates(phase, y, p, dy, n, exponential):
             else:
                 dy[(S_VEX + i) * n + k] = nx - c * vex - k2 * ex
                 dy[(S_VEY + i) * n + k] = ny - c * vey - k2 * ey
-            wj = w * p[P_INV_JR * n + k]
-            dy[S_VTH * n + k] -= wj * gth * vey
-            dy[S_VPH * n + k] += wj * gph * vex
+    for k in range(n):
+        # what the modes add to the rigid-body rows, summed over every mode in registers
+        # (a mode not kept has zero couplings and rows): added to a row once, not once per
+        # mode, which would chain each run's sum through memory
+        sth = 0.0
+        sph = 0.0
+        swx = 0.0
+        swt = 0.0
+        swy = 0.0
+        swp = 0.0
+        for i in range(NB_MAX):
+            ex = y[(S_EX + i) * n + k]
+            ey = y[(S_EY + i) * n + k]
+            sth += p[(P_FLEX_GTH + i) * n + k] * y[(S_VEY + i) * n + k]
+            sph += p[(P_FLEX_GPH + i) * n + k] * y[(S_VEX + i) * n + k]
             wx = p[(P_FLEX_WX + i) * n + k]
             wt = p[(P_FLEX_WT + i) * n + k]
-            dy[S_WXC * n + k] += wx * ex * hold_x
-            dy[S_WTH * n + k] += wt * ex * hold_x
-            dy[S_WYC * n + k] += wx * ey * hold_y
-            dy[S_WPH * n + k] += wt * ey * hold_y
+            swx += wx * ex
+            swt += wt * ex
+            swy += wx * ey
+            swp += wt * ey
+        wj = p[P_OMEGA * n + k] * p[P_INV_JR * n + k]
+        dy[S_VTH * n + k] -= wj * sth
+        dy[S_VPH * n + k] += wj * sph
+        hold_x = dy[SCRATCH_HOLD_X * n + k]
+        hold_y = dy[SCRATCH_HOLD_Y * n + k]
+        dy[S_WXC * n + k] += swx * hold_x
+        dy[S_WTH * n + k] += swt * hold_x
+        dy[S_WYC * n + k] += swy * hold_y
+        dy[S_WPH * n + k] += swp * hold_y
     for i in range(NB_MAX):  # the modes' mutual gyroscopic terms
-        for j in range(NB_MAX):
-            if i >= nb or j >= nb:
-                continue
-            gij = P_FLEX_G + NB_MAX * i + j
-            gji = P_FLEX_G + NB_MAX * j + i
-            for k in range(n):
-                w = p[P_OMEGA * n + k]
-                dy[(S_VEX + i) * n + k] -= w * p[gij * n + k] * y[(S_VEY + j) * n + k]
-                dy[(S_VEY + i) * n + k] += w * p[gji * n + k] * y[(S_VEX + j) * n + k]
+        if i >= nb:
+            continue
+        for k in range(n):
+            # summed over every mode j in registers (see above)
+            sx = 0.0
+            sy = 0.0
+            for j in range(NB_MAX):
+                sx += p[(P_FLEX_G + NB_MAX * i + j) * n + k] * y[(S_VEY + j) * n + k]
+                sy += p[(P_FLEX_G + NB_MAX * j + i) * n + k] * y[(S_VEX + j) * n + k]
+            w = p[P_OMEGA * n + k]
+            dy[(S_VEX + i) * n + k] -= w * sx
+            dy[(S_VEY + i) * n + k] += w * sy
     for i in range(NB_MAX):
         if i < nb:
             continue
