@@ -161,6 +161,34 @@ def _col(lin, at, n, k, xv):
     return lin[at + k] * xv, lin[at + n + k] * xv
 
 
+@njit(**JIT_INLINE)
+def _stage_plane(stage, y, kst, ytmp, incr, lin, n, k, r, e, v, g):
+    """One plane of :func:`_modal_stage` for run ``k``: the mode's propagators at row
+    ``r``, its coordinate and rate rows ``e``, ``v``, its scratch rows of g at ``g``."""
+    nv = kst[v + k]
+    if stage == 3:
+        ee, ev = _mat(lin, r, n, k, y[e + k], y[v + k])
+        qe, qv = _col(lin, r + 8 * n, n, k, nv)
+        ytmp[e + k] = ee + lin[g + k] + 2.0 * qe
+        ytmp[v + k] = ev + lin[g + n + k] + 2.0 * qv
+    else:
+        fe, fv = _mat(lin, r + 4 * n, n, k, y[e + k], y[v + k])
+        qe, qv = _col(lin, r + 8 * n, n, k, nv)
+        ytmp[e + k] = fe + qe
+        ytmp[v + k] = fv + qv
+    if stage == 1:
+        ie, iv = _col(lin, r + 12 * n, n, k, nv)
+        incr[e + k] = ie
+        incr[v + k] = iv
+        ge, gv = _col(lin, r + 10 * n, n, k, nv)
+        lin[g + k] = ge
+        lin[g + n + k] = gv
+    else:
+        ie, iv = _col(lin, r + 14 * n, n, k, nv)
+        incr[e + k] += ie
+        incr[v + k] += iv
+
+
 @njit(**JIT_KERNEL)
 def _modal_stage(stage, y, kst, ytmp, incr, lin, n, nb):
     """The bending rows of the next stage's state and of the increment (ETDRK4 of Cox and
@@ -168,47 +196,27 @@ def _modal_stage(stage, y, kst, ytmp, incr, lin, n, nb):
     N_n, N_a, N_b the stages' ``kst``, whose coordinate rows are 0): stage 1:
     a = F y + Q N_n, incr = P1 N_n (and g = R N_n kept); stage 2: b = F y + Q N_a,
     incr += P2 N_a; stage 3: c = E y + g + 2 Q N_b (= F a + Q (2 N_b - N_n)),
-    incr += P2 N_b."""
+    incr += P2 N_b. One loop over the runs per mode, both planes in it."""
     for i in range(NB_MAX):  # (constant length: see bending.bending_rates)
         if i >= nb:
             continue
         r = N_PROPAGATOR * i * n
-        for plane in range(2):
-            e, v = _mode_rows(i, plane, n)
-            g = (PROPAGATOR_SIZE + 4 * i + 2 * plane) * n  # the scratch rows of g
-            if stage == 1:
-                for k in range(n):
-                    nv = kst[v + k]
-                    fe, fv = _mat(lin, r + 4 * n, n, k, y[e + k], y[v + k])
-                    qe, qv = _col(lin, r + 8 * n, n, k, nv)
-                    ytmp[e + k] = fe + qe
-                    ytmp[v + k] = fv + qv
-                    ie, iv = _col(lin, r + 12 * n, n, k, nv)
-                    incr[e + k] = ie
-                    incr[v + k] = iv
-                    ge, gv = _col(lin, r + 10 * n, n, k, nv)
-                    lin[g + k] = ge
-                    lin[g + n + k] = gv
-            elif stage == 2:
-                for k in range(n):
-                    nv = kst[v + k]
-                    fe, fv = _mat(lin, r + 4 * n, n, k, y[e + k], y[v + k])
-                    qe, qv = _col(lin, r + 8 * n, n, k, nv)
-                    ytmp[e + k] = fe + qe
-                    ytmp[v + k] = fv + qv
-                    ie, iv = _col(lin, r + 14 * n, n, k, nv)
-                    incr[e + k] += ie
-                    incr[v + k] += iv
-            else:
-                for k in range(n):
-                    nv = kst[v + k]
-                    ee, ev = _mat(lin, r, n, k, y[e + k], y[v + k])
-                    qe, qv = _col(lin, r + 8 * n, n, k, nv)
-                    ytmp[e + k] = ee + lin[g + k] + 2.0 * qe
-                    ytmp[v + k] = ev + lin[g + n + k] + 2.0 * qv
-                    ie, iv = _col(lin, r + 14 * n, n, k, nv)
-                    incr[e + k] += ie
-                    incr[v + k] += iv
+        ex, vx = _mode_rows(i, 0, n)
+        ey, vy = _mode_rows(i, 1, n)
+        gx = (PROPAGATOR_SIZE + 4 * i) * n  # the scratch rows of g
+        gy = gx + 2 * n
+        if stage == 1:
+            for k in range(n):
+                _stage_plane(1, y, kst, ytmp, incr, lin, n, k, r, ex, vx, gx)
+                _stage_plane(1, y, kst, ytmp, incr, lin, n, k, r, ey, vy, gy)
+        elif stage == 2:
+            for k in range(n):
+                _stage_plane(2, y, kst, ytmp, incr, lin, n, k, r, ex, vx, gx)
+                _stage_plane(2, y, kst, ytmp, incr, lin, n, k, r, ey, vy, gy)
+        else:
+            for k in range(n):
+                _stage_plane(3, y, kst, ytmp, incr, lin, n, k, r, ex, vx, gx)
+                _stage_plane(3, y, kst, ytmp, incr, lin, n, k, r, ey, vy, gy)
 
 
 @njit(**JIT_KERNEL)
