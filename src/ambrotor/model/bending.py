@@ -128,10 +128,11 @@ def bending_rates(phase, y, p, dy, n, exponential):
     to the modes, the integrals of what the sensors read).
 
     ``exponential``: the integrator solves each mode's own linear part exactly (solvers.rk4,
-    with :func:`modal_propagators`), so leave it out: the modes' rows get N = f - A y,
-    A = [[0, 1], [-omega^2, -2 zeta omega]], i.e. 0 for the coordinates and the rates less
-    their stiffness and damping terms. Computed directly rather than as f less A y
-    afterwards: one pass less, and no cancellation of omega^2 eta against the forces.
+    with :func:`modal_propagators`), so leave it out: the kept modes' rate rows get N =
+    f - A y, A = [[0, 1], [-omega^2, -2 zeta omega]], the rates less their stiffness and
+    damping terms (the coordinates' N is 0 and is not written). Computed directly rather
+    than as f less A y afterwards: one pass less, and no cancellation of omega^2 eta
+    against the forces.
 
     Passes of their own over the block's kept modes, each a loop over the runs: inside the
     lane, the bending's hundreds of distinct array rows are more than the compiler's
@@ -219,6 +220,12 @@ def bending_rates(phase, y, p, dy, n, exponential):
             w = p[P_OMEGA * n + k]
             dy[(S_VEX + i) * n + k] -= w * sx
             dy[(S_VEY + i) * n + k] += w * sy
+    if exponential:
+        # The coordinates' N is 0 (their rate is all linear part), and the exponential
+        # integrator reads only the kept modes' rate rows (solvers.rk4): the coordinate
+        # rows, scratch rows among them, and the rows of the modes not kept are left as
+        # they are.
+        return
     for i in range(NB_MAX):
         if i < nb:
             continue
@@ -227,10 +234,8 @@ def bending_rates(phase, y, p, dy, n, exponential):
             dy[(S_VEY + i) * n + k] = 0.0
     for i in range(NB_MAX):  # the coordinates' rates, over the scratch rows last
         for k in range(n):
-            # (exponential: the rate of a coordinate is all linear part; the modes not kept
-            # have A = 0 but their rows, 0 from the start, stay 0)
-            dy[(S_EX + i) * n + k] = 0.0 if exponential else y[(S_VEX + i) * n + k]
-            dy[(S_EY + i) * n + k] = 0.0 if exponential else y[(S_VEY + i) * n + k]
+            dy[(S_EX + i) * n + k] = y[(S_VEX + i) * n + k]
+            dy[(S_EY + i) * n + k] = y[(S_VEY + i) * n + k]
 
 
 N_PROPAGATOR = 18
