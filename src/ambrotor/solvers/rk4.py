@@ -133,11 +133,10 @@ def _rk4_step(y, p, meas, u, sampled, per_axis, h, ph, rot, phs, kst, incr, ytmp
         ph1[j] = ph3[j]
 
 
-# The bending rows' passes are compiled once as functions of their own, called once per
-# stage for the whole block: numba compiles the code under ``if ext:`` into the 16-row
-# kernels too (it does not prune a branch on an argument, literal or not), so inlined
-# they would lengthen every kernel's compilation, while a call per stage costs nothing
-# measurable.
+# The bending rows' passes are inlined into the step: they are reached through
+# model.jit.when on the layout, so the kernels without the extension rows do not compile
+# them at all. (As calls of their own, once per stage, they cost a single run 6 % and
+# the batch 2 %: A/B, one thread, the L75-like example, 2026-12-22.)
 
 @njit(**JIT_INLINE)
 def _mode_rows(i, plane, n):
@@ -189,7 +188,7 @@ def _stage_plane(stage, y, kst, ytmp, incr, lin, n, k, r, e, v, g):
         incr[v + k] += iv
 
 
-@njit(**JIT_KERNEL)
+@njit(**JIT_INLINE)
 def _modal_stage(stage, y, kst, ytmp, incr, lin, n, nb):
     """The bending rows of the next stage's state and of the increment (ETDRK4 of Cox and
     Matthews; E, F, Q, R, P1, P2 of :func:`~ambrotor.model.bending.modal_propagators`,
@@ -219,7 +218,7 @@ def _modal_stage(stage, y, kst, ytmp, incr, lin, n, nb):
                 _stage_plane(3, y, kst, ytmp, incr, lin, n, k, r, ey, vy, gy)
 
 
-@njit(**JIT_KERNEL)
+@njit(**JIT_INLINE)
 def _modal_update(y, kst, incr, lin, frozen, n, nb):
     """The bending rows at the end of the step: E y + incr + P3 N_c, for the runs not
     frozen."""
