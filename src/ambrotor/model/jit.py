@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numba
 from numba import njit as _numba_njit
+from numba.core import cgutils, types
 from numba.core.caching import (
     CompileResultCacheImpl,
     FunctionCache,
@@ -51,7 +52,8 @@ from numba.core.caching import (
     UserWideCacheLocator,
 )
 from numba.core.dispatcher import Dispatcher
-from numba.extending import overload
+from numba.core.extending import _Intrinsic
+from numba.core.typing import signature
 
 PACKAGE_DIR = Path(__file__).resolve().parent.parent
 """The ``ambrotor`` package folder."""
@@ -353,61 +355,139 @@ def layout_control_entries(inner, namespace: dict, name: str, **options):
     return {key: entries[n] for key, n in names.items()}
 
 
-def when(flag, default, func, *args):
+class _CompiledOnly(_Intrinsic):
+    """A numba intrinsic that raises TypeError when called from Python."""
+
+    def __call__(self, *args, **kwargs):
+        raise TypeError(f"{self._name}() is for compiled code (numba)")
+
+
+def _compiled_only(typer):
+    """``typer`` (typing context, argument types) -> (signature, codegen) as an intrinsic
+    that prefers literal arguments (see :func:`when`)."""
+    fn = _CompiledOnly(typer.__name__, typer, prefer_literal=True)
+    fn._register()
+    return fn
+
+
+def _star(args):
+    # the variadic arguments' types: flat where a call is typed, one StarArgTuple where
+    # numba types the intrinsic's own call again
+    if len(args) == 1 and isinstance(args[0], types.StarArgTuple):
+        return tuple(args[0].types)
+    return tuple(args)
+
+
+def _resolve(typingctx, func, argtys):
+    """The signature of compiled function ``func`` (a dispatcher type) called on
+    ``argtys``, compiling it: what typing a call of ``func`` does."""
+    return typingctx.resolve_function_type(func, argtys, {})
+
+
+def _emit_call(context, builder, func, sig, argtys, values):
+    """A call of compiled ``func`` (signature ``sig``) on ``values`` (of types ``argtys``),
+    linked and error-checked as numba's own calls are."""
+    values = [context.cast(builder, v, t, s) for v, t, s in zip(values, argtys, sig.args)]
+    return context.get_function(func, sig)(builder, values)
+
+
+def _emit_branch(context, builder, flag_ty, flag, ret, if_true, if_false):
+    """``if_true()`` if ``flag`` else ``if_false()`` (each emits its side and returns its
+    value, of type ``ret``): a run-time branch."""
+    with builder.if_else(context.is_true(builder, flag_ty, flag)) as (then, otherwise):
+        with then:
+            a = if_true()
+            from_true = builder.basic_block
+        with otherwise:
+            b = if_false()
+            from_false = builder.basic_block
+    if ret == types.none:
+        return context.get_dummy_value()
+    phi = builder.phi(a.type)
+    phi.add_incoming(a, from_true)
+    phi.add_incoming(b, from_false)
+    return phi
+
+
+# when() and either() are numba intrinsics: they emit the call of the chosen function
+# straight into their caller. As @overloads (before), each call site compiled a wrapper
+# function of its own, whose LLVM module linked and optimised again everything below the
+# function it calls (numba links every compiled callee into its caller's module): a fixed
+# cost per site, and one more pass over the physics where the callee is large.
+
+@_compiled_only
+def when(typingctx, flag, default, func, *args):
     """``func(*args)`` if ``flag`` else ``default``, in compiled code; with ``flag`` a
     literal constant (a state layout such as ``ext``), the branch not taken is not even
     compiled.
 
     numba types and compiles both sides of an ``if`` on an argument, literal or not (see
     :func:`layout_entries`): code under ``if ext:`` is compiled into the 16-row kernels
-    too, and a rigid rotor's first run would compile the flexible rotor's. This function's
-    compiled form is chosen at typing time from the literal: False gives ``default``
-    (``func`` is never typed), True the call. A flag known only at run time gives the
-    plain ``if``. Not for Python callers.
+    too, and a rigid rotor's first run would compile the flexible rotor's. This intrinsic
+    is typed from the literal: False gives ``default`` (``func`` is never typed), True the
+    call of ``func``, emitted in the caller (no function of its own). A flag known only at
+    run time gives the plain ``if``. Called from Python it raises TypeError.
     """
-    raise TypeError("when() is for compiled code (numba)")
+    args = _star(args)
+    star = types.StarArgTuple(args)
+    if isinstance(flag, types.BooleanLiteral) and not flag.literal_value:
+        def skip(context, builder, sig, llargs):
+            return llargs[1]
+        return signature(default, flag, default, func, star), skip
+    call = _resolve(typingctx, func, args)
+    if call is None:
+        return None
+    if isinstance(flag, types.BooleanLiteral):
+        def run(context, builder, sig, llargs):
+            values = cgutils.unpack_tuple(builder, llargs[3])
+            return _emit_call(context, builder, func, call, args, values)
+        return signature(call.return_type, flag, default, func, star), run
+    ret = typingctx.unify_pairs(types.unliteral(default), call.return_type)
+    if ret is None:
+        return None
+
+    def branch(context, builder, sig, llargs):
+        values = cgutils.unpack_tuple(builder, llargs[3])
+        return _emit_branch(
+            context, builder, flag, llargs[0], ret,
+            lambda: context.cast(builder, _emit_call(context, builder, func, call, args, values),
+                                 call.return_type, ret),
+            lambda: context.cast(builder, llargs[1], default, ret))
+    return signature(ret, flag, default, func, star), branch
 
 
-@overload(when, prefer_literal=True,
-          jit_options={**{k: v for k, v in JIT.items() if k != "cache"}, "forceinline": True})
-def _when(flag, default, func, *args):
-    if isinstance(flag, numba.types.BooleanLiteral):
-        if flag.literal_value:
-            def call(flag, default, func, *args):
-                return func(*args)
-            return call
-
-        def skip(flag, default, func, *args):
-            return default
-        return skip
-
-    def branch(flag, default, func, *args):
-        return func(*args) if flag else default
-    return branch
-
-
-def either(flag, if_true, if_false, *args):
+@_compiled_only
+def either(typingctx, flag, if_true, if_false, *args):
     """``if_true(*args)`` if ``flag`` else ``if_false(*args)``, in compiled code; with
     ``flag`` a literal constant only the function chosen is compiled (see :func:`when`).
-    Not for Python callers."""
-    raise TypeError("either() is for compiled code (numba)")
+    Called from Python it raises TypeError."""
+    args = _star(args)
+    star = types.StarArgTuple(args)
+    if isinstance(flag, types.BooleanLiteral):
+        func = if_true if flag.literal_value else if_false
+        call = _resolve(typingctx, func, args)
+        if call is None:
+            return None
 
+        def run(context, builder, sig, llargs):
+            values = cgutils.unpack_tuple(builder, llargs[3])
+            return _emit_call(context, builder, func, call, args, values)
+        return signature(call.return_type, flag, if_true, if_false, star), run
+    call_t = _resolve(typingctx, if_true, args)
+    call_f = _resolve(typingctx, if_false, args)
+    if call_t is None or call_f is None:
+        return None
+    ret = typingctx.unify_pairs(call_t.return_type, call_f.return_type)
+    if ret is None:
+        return None
 
-@overload(either, prefer_literal=True,
-          jit_options={**{k: v for k, v in JIT.items() if k != "cache"}, "forceinline": True})
-def _either(flag, if_true, if_false, *args):
-    if isinstance(flag, numba.types.BooleanLiteral):
-        if flag.literal_value:
-            def call_true(flag, if_true, if_false, *args):
-                return if_true(*args)
-            return call_true
+    def branch(context, builder, sig, llargs):
+        values = cgutils.unpack_tuple(builder, llargs[3])
 
-        def call_false(flag, if_true, if_false, *args):
-            return if_false(*args)
-        return call_false
-
-    def branch(flag, if_true, if_false, *args):
-        if flag:
-            return if_true(*args)
-        return if_false(*args)
-    return branch
+        def side(func, call):
+            return lambda: context.cast(
+                builder, _emit_call(context, builder, func, call, args, values),
+                call.return_type, ret)
+        return _emit_branch(context, builder, flag, llargs[0], ret, side(if_true, call_t),
+                            side(if_false, call_f))
+    return signature(ret, flag, if_true, if_false, star), branch
