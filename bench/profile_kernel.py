@@ -85,13 +85,11 @@ def child(runs: int, sampled: bool, repeats: int, out: Path, single: bool = Fals
         call()
     per_step = (time.perf_counter() - t0) / repeats / runs / steps * 1e9
     print(f"{per_step:.1f} ns per run and sample (one thread, under perf)", flush=True)
-    kernels = [rk4._rk4_columns_base, rk4._rk4_single,
-               parallel._rk4_blocks, parallel._rk4_fixed_block,
-               rk4.rk4_block_kernel, rk4._rk4_step, stages.stage,
-               stages.update_metrics, hardware.measure, metrics.finalize,
+    # the entries (single run, batch) are the kernels themselves, the sample loop spliced in
+    kernels = [*rk4.RK4_COLUMNS.values(), *parallel.RK4_BLOCKS.values(), rk4._rk4_step,
+               stages.stage, stages.update_metrics, hardware.measure, metrics.finalize,
                rotor.control_voltages_flat_call, rotor.control_voltages_per_axis_call,
-               rotor.local_displacements, rotor.unbalance_phase, rk4.rk4_work,
-               rk4._modal_rest, rk4._modal_stage, rk4._modal_update,
+               rotor.unbalance_phase, rk4._modal_rest, rk4._modal_stage, rk4._modal_update,
                bending.modal_propagators]
     found = {}
     for disp in kernels:

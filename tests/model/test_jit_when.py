@@ -104,7 +104,7 @@ compiled = {name: bool(f.signatures) for name, f in (
     ("sensor_errors", hardware.measure), ("sample_control", rk4._sample),
     ("sampled_single_run_product", stages.control_block_inline),
     ("full_gain_product", rotor._full_product),  # the preset's gains are per axis
-    ("single_run_kernel", rk4._rk4_single))}
+    ("single_run_kernel", rk4.RK4_COLUMNS[False, False, "per_axis"]))}
 print(" ".join(f"{k}={v}" for k, v in compiled.items()))
 """
 

@@ -237,10 +237,12 @@ def run_packed(p, y0, spec, solver: Solver, scenario=None, config=None) -> Simul
     acc = np.empty((metrics.N_ACC, 1))
     rec_y = np.empty((n + 1, y.shape[0]))
     rec_u = np.empty((n + 1, 4))
+    out = np.empty((metrics.N_INDICES, 1))
     info = {"method": solver.method, "dt": solver.dt, "sampled": solver.sampled}
     if solver.method == "rk4":
+        # (the indices in the same compiled call: one entry compiled for a first run)
         rk4_block(y, P, S, n, solver.dt, solver.substeps, solver.sampled,
-                  solver.control_options(), acc, rec_y, rec_u)
+                  solver.control_options(), acc, rec_y, rec_u, out)
         info["substeps"] = solver.substeps
         if solver.substeps != asked:  # chosen here for the fastest kept bending mode
             info["substeps_for_bending_modes"] = solver.substeps
@@ -250,8 +252,7 @@ def run_packed(p, y0, spec, solver: Solver, scenario=None, config=None) -> Simul
                    rec_y, rec_u, stats)
         info.update(accepted_steps=int(stats[0]), rejected_steps=int(stats[1]),
                     rhs_evaluations=int(stats[2]))
-    out = np.empty((metrics.N_INDICES, 1))
-    metrics.finalize(S, acc, out)
+        metrics.finalize(S, acc, out)
     n_rec = int(round(acc[metrics.A_T_LAST, 0] / solver.dt)) + 1
     t = np.arange(n_rec) * solver.dt
     states = rec_y[:n_rec]

@@ -21,20 +21,20 @@ from .stages import BLOCK, empty_aligned
 
 
 @njit(**JIT_SPLICE)
-def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out, ext, mixed,
-                     per_axis):
+def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out, buffers,
+                     work, ext, mixed, per_axis):
     """RK4 of runs lo .. lo+BLOCK-1 of a batch, as one block of constant width BLOCK.
 
-    The block is copied into contiguous flat arrays (the tail padded with copies of the last
-    run, whose results are dropped), so the compiler sees constant strides and vectorises
-    across the runs of the block. ``ext``: the state layout, a constant.
+    The block is copied into contiguous flat arrays (``buffers``, see
+    :func:`block_buffers`; the tail padded with copies of the last run, whose results are
+    dropped), so the compiler sees constant strides and vectorises across the runs of the
+    block. ``work``: :func:`~ambrotor.solvers.rk4.rk4_work` of the block. ``ext``: the
+    state layout, a constant.
     """
     N = y0.shape[1]
     ns = y0.shape[0]
     n_params = p.shape[0]
-    yb = empty_aligned(ns * BLOCK)
-    pb = empty_aligned(n_params * BLOCK)
-    sb = empty_aligned(metrics.N_SPEC * BLOCK)
+    yb, pb, sb, acc, ob, rec_y, rec_u = buffers
     n_here = 0
     for k in range(BLOCK):
         src = min(lo + k, N - 1)
@@ -45,15 +45,23 @@ def _rk4_fixed_block(y0, p, spec, lo, n_samples, dt, substeps, sampled, ctl, out
         for j in range(metrics.N_SPEC):
             sb[j * BLOCK + k] = spec[j, src]
         n_here = max(n_here, int(math.ceil(spec[metrics.SP_T_END, src] / dt - 1e-9)))
-    acc = empty_aligned(metrics.N_ACC * BLOCK)
-    ob = empty_aligned(metrics.N_INDICES * BLOCK)
     rk4_block_kernel(yb, pb, sb, acc, min(n_here, n_samples), dt, substeps, sampled, ctl,
-                      np.empty((0, ns)), np.empty((0, 4)), rk4_work(BLOCK, ns), ext, mixed,
-                      per_axis)
+                     rec_y, rec_u, work, ext, mixed, per_axis)
     metrics.finalize_flat(sb, acc, ob, BLOCK)
     for k in range(min(BLOCK, N - lo)):
         for j in range(metrics.N_INDICES):
             out[j, lo + k] = ob[j * BLOCK + k]
+
+
+def block_buffers(ns, n_params):
+    """The arrays of one block of the batch (:func:`_rk4_fixed_block`): states, parameters,
+    spec, accumulators and indices of BLOCK runs (flat, each on a 64-byte boundary), and
+    the empty recording arrays; allocated with NumPy by each thread of the batch, so that
+    the compiled entry needs no numba runtime."""
+    e = empty_aligned
+    return (e(ns * BLOCK), e(n_params * BLOCK), e(metrics.N_SPEC * BLOCK),
+            e(metrics.N_ACC * BLOCK), e(metrics.N_INDICES * BLOCK), np.empty((0, ns)),
+            np.empty((0, 4)))
 
 
 @njit(**JIT_SPLICE)
@@ -108,8 +116,12 @@ def run_batch(y0, p, spec, n_samples, dt, substeps, sampled, ctl, method, rtol, 
     if method == 0:
         entry = RK4_BLOCKS[ext, bool(sampled), gain_structure(p, BLOCK)]
 
+        ns = y0.shape[0]
+
         def work(lo, hi):
-            entry(y0, p, spec, lo, hi, n_samples, dt, substeps, ctl, out)
+            # each call (thread) its own arrays: the entry is the kernel (no numba runtime)
+            entry(y0, p, spec, lo, hi, n_samples, dt, substeps, ctl, out,
+                  block_buffers(ns, p.shape[0]), rk4_work(BLOCK, ns))
 
         run_guided(work, (y0.shape[1] + BLOCK - 1) // BLOCK)
     else:
@@ -122,13 +134,14 @@ def run_batch(y0, p, spec, n_samples, dt, substeps, sampled, ctl, method, rtol, 
 
 
 @njit(**JIT_SPLICE)
-def _rk4_block_range(y0, p, spec, b0, b1, n_samples, dt, substeps, sampled, ctl, out, ext,
-                     mixed, per_axis):
+def _rk4_block_range(y0, p, spec, b0, b1, n_samples, dt, substeps, sampled, ctl, out,
+                     buffers, work, ext, mixed, per_axis):
     """RK4 of blocks ``b0 .. b1 - 1`` (runs ``b0 * BLOCK`` on) of a batch (state layout
-    ``ext``, control ``sampled``, gain structure ``mixed``, ``per_axis``: constants)."""
+    ``ext``, control ``sampled``, gain structure ``mixed``, ``per_axis``: constants), with
+    the caller's arrays (:func:`block_buffers`, :func:`~ambrotor.solvers.rk4.rk4_work`)."""
     for blk in range(b0, b1):
         _rk4_fixed_block(y0, p, spec, blk * BLOCK, n_samples, dt, substeps, sampled, ctl, out,
-                         ext, mixed, per_axis)
+                         buffers, work, ext, mixed, per_axis)
 
 
 @njit(**JIT_SPLICE)
@@ -140,7 +153,10 @@ def _dopri5_run_range(y0, p, spec, i0, i1, n_samples, dt, sampled, rtol, atol, o
 
 # the entries run_batch calls from its threads, without the GIL (see solvers.scheduling),
 # one per state layout (see model.jit.layout_entries)
-RK4_BLOCKS = layout_control_entries(_rk4_block_range, globals(), "_rk4_blocks", nogil=True)
-"""The RK4 entries by (ext, sampled) (see model.jit.layout_control_entries)."""
+RK4_BLOCKS = layout_control_entries(_rk4_block_range, globals(), "_rk4_blocks", nogil=True,
+                                    _nrt=False)
+"""The RK4 entries by (ext, sampled, gain structure) (see
+model.jit.layout_control_entries): each the whole block kernel, without the numba runtime
+(the caller allocates), so that no compiled layer above it optimises it again."""
 _dopri5_runs, _dopri5_runs_ext = layout_entries(_dopri5_run_range, globals(), "_dopri5_runs",
                                                 "_dopri5_runs_ext", nogil=True)

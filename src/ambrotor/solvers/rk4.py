@@ -27,7 +27,7 @@ from ..model.bending import (
     kept_modes,
     modal_propagators,
 )
-from ..model.jit import JIT, JIT_INLINE, JIT_KERNEL, JIT_SPLICE, layout_control_entries, njit, when
+from ..model.jit import JIT_INLINE, JIT_KERNEL, JIT_SPLICE, layout_control_entries, njit, when
 from ..model.layout import (
     NB_MAX,
     S_EX,
@@ -358,7 +358,7 @@ def _rk4_core(step_fn, sample_control, y, p, spec, acc, n, n_samples, dt, subste
             break
 
 
-def rk4_block(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u):
+def rk4_block(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u, out=None):
     """Integrate a block of runs with fixed-step RK4 from t = 0.
 
     Parameters
@@ -386,24 +386,38 @@ def rk4_block(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec
         Metric accumulators, initialised here.
     rec_y, rec_u : ndarray, shape (n_rec, ns) and (n_rec, 4)
         Recorded states and voltages of the first run at every sample (n_rec may be 0).
+    out : ndarray, shape (N_INDICES, M), optional
+        Output: the runs' indices (:func:`ambrotor.solvers.metrics.finalize`), computed in
+        the same compiled call.
+
+    Notes
+    -----
+    The work arrays are allocated here, with NumPy, and the compiled entry is the kernel
+    itself, without the numba runtime: an entry that allocated them would be a compiled
+    layer of its own above the kernel, and numba optimises and generates machine code
+    again for everything it links in (about 0.8 s of a first run with an empty cache).
     """
     entry = RK4_COLUMNS[has_extension_rows(y, p), bool(sampled), gain_structure(p, 1)]
-    entry(y, p, spec, n_samples, dt, substeps, ctl, acc, rec_y, rec_u)
+    ns = y.shape[0]
+    if out is None:
+        out = np.empty((metrics.N_INDICES, y.shape[1]))
+    single = (np.empty(ns), np.empty(p.shape[0]), np.empty(spec.shape[0]),
+              np.empty(acc.shape[0]), np.empty(metrics.N_INDICES))
+    entry(y, p, spec, n_samples, dt, substeps, ctl, acc, rec_y, rec_u, out, rk4_work(1, ns),
+          single)
 
 
 @njit(**JIT_SPLICE)
-def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u, ext,
-                 mixed, per_axis):
+def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec_u, out,
+                 work, single, ext, mixed, per_axis):
     """:func:`rk4_block` for the state layout ``ext``, the control ``sampled`` and the gain
-    structure ``mixed``, ``per_axis`` (constants, model.jit.GAINS)."""
+    structure ``mixed``, ``per_axis`` (constants, model.jit.GAINS); ``work``
+    (:func:`rk4_work`) and ``single`` (one run's state, parameters, spec, accumulators and
+    indices) allocated by the caller."""
     # One run at a time, compiled for a block width of exactly one (the batch has its own
     # copy for BLOCK runs); only the first run is recorded.
     ns = y.shape[0]
-    work = rk4_work(1, ns)
-    yk = np.empty(ns)
-    pk = np.empty(p.shape[0])
-    sk = np.empty(spec.shape[0])
-    acck = np.empty(acc.shape[0])
+    yk, pk, sk, acck, ok = single
     for k in range(y.shape[1]):
         # element loops, not slice copies: a slice assignment compiles numba's shape-check
         # and error-message code, seconds of an empty-cache first run
@@ -414,50 +428,45 @@ def _rk4_columns(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, 
         for j in range(spec.shape[0]):
             sk[j] = spec[j, k]
         n_rec = rec_y.shape[0] if k == 0 else 0
-        _rk4_single(yk, pk, sk, acck, n_samples, dt, substeps, sampled, ctl, rec_y[:n_rec],
-                    rec_u[:n_rec], work, ext, mixed, per_axis)
+        _rk4_core(_rk4_step_inline, control_block_inline, yk, pk, sk, acck, 1, n_samples, dt,
+                  substeps, sampled, ctl, rec_y[:n_rec], rec_u[:n_rec], work, ext, mixed,
+                  per_axis)
+        metrics.finalize_flat(sk, acck, ok, 1)
         for j in range(ns):
             y[j, k] = yk[j]
         for j in range(acc.shape[0]):
             acc[j, k] = acck[j]
+        for j in range(metrics.N_INDICES):
+            out[j, k] = ok[j]
 
 
-RK4_COLUMNS = layout_control_entries(_rk4_columns, globals(), "_rk4_columns")
+RK4_COLUMNS = layout_control_entries(_rk4_columns, globals(), "_rk4_columns", _nrt=False)
 """The single-run entries by (ext, sampled, gain structure): a run compiles only its
-layout's, its control's and its gains' code."""
+layout's, its control's and its gains' code. Each is the whole kernel (the sample loop and
+the inlined step spliced into it), without the numba runtime."""
 
 
-@njit(**JIT)
 def rk4_work(n, ns):
     """Work arrays of :func:`_rk4_core` for a block of ``n`` runs of ``ns`` states: stage
     derivative, increment and stage state (ns*n each), held and next voltages, measurement
     errors (4n), phases at the start, middle and end of a step (12n), the stage's phases,
     the rotation by half a step (4n), frozen flags (n), the bending modes' propagators
-    and the scratch rows of its stages (MODAL_WORK*n with a flexible rotor's rows, else 1)."""
+    and the scratch rows of its stages (MODAL_WORK*n with a flexible rotor's rows, else 1).
+    Each a separate allocation (so that the compiler can tell them apart), starting on a
+    64-byte boundary (:func:`~ambrotor.solvers.stages.empty_aligned`)."""
     size = ns * n
     e = empty_aligned
-    kst, incr, ytmp = e(size), e(size), e(size)
-    for j in range(size):
-        # zeros: the rows of bending modes the block does not keep are never written (the
-        # modal passes visit only the kept ones) but are read, times zero mode shapes
-        kst[j] = 0.0
-        incr[j] = 0.0
-        ytmp[j] = 0.0
+    # zeros: the rows of bending modes the block does not keep are never written (the
+    # modal passes visit only the kept ones) but are read, times zero mode shapes
+    kst, incr, ytmp = e(size, 0.0), e(size, 0.0), e(size, 0.0)
     return (kst, incr, ytmp, e(4 * n), e(4 * n), e(4 * n), e(12 * n), e(4 * n),
-            e(4 * n), e(n), e(MODAL_WORK * n if holds_bending(ns) else 1))
+            e(4 * n), e(n), e(MODAL_WORK * n if holds_bending.py_func(ns) else 1))
 
 
-@njit(**JIT_KERNEL)
-def _rk4_single(y, p, spec, acc, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u, work,
-                ext, mixed, per_axis):
-    """:func:`_rk4_core` for one run (flat arrays); no reference counting (see model.jit)."""
-    _rk4_core(_rk4_step_inline, control_block_inline, y, p, spec, acc, 1, n_samples, dt, substeps,
-              sampled, ctl, rec_y, rec_u, work, ext, mixed, per_axis)
-
-
-@njit(**JIT_KERNEL)
+@njit(**JIT_SPLICE)
 def rk4_block_kernel(y, p, spec, acc, n_samples, dt, substeps, sampled, ctl, rec_y, rec_u,
-                      work, ext, mixed, per_axis):
-    """:func:`_rk4_core` for a block of exactly BLOCK runs (rec_y, rec_u: empty)."""
+                     work, ext, mixed, per_axis):
+    """:func:`_rk4_core` for a block of exactly BLOCK runs (rec_y, rec_u: empty), spliced
+    into the batch's entries (solvers.parallel), which are the kernel itself."""
     _rk4_core(_rk4_step, control_block, y, p, spec, acc, BLOCK, n_samples, dt, substeps,
               sampled, ctl, rec_y, rec_u, work, ext, mixed, per_axis)

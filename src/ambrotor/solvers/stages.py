@@ -122,12 +122,16 @@ def any_active(acc, n):
     return False
 
 
-@njit(**JIT_INLINE)
-def empty_aligned(size):
-    """An empty float array of ``size`` elements starting on a 64-byte boundary (a view of
-    a slightly longer allocation). numba aligns its arrays to 32 bytes only: every
-    512-bit load or store of a block row of an array starting in the middle of a cache
-    line touches two lines, which costs time in every loop of the batch kernel."""
+def empty_aligned(size, fill=None):
+    """A float array of ``size`` elements starting on a 64-byte boundary (a view of a
+    slightly longer NumPy allocation), empty or filled with ``fill``. numba and NumPy align
+    arrays to 16 or 32 bytes only: every 512-bit load or store of a block row of an array
+    starting in the middle of a cache line touches two lines, which costs time in every
+    loop of the batch kernel. Allocated in Python: the kernels run without the numba
+    runtime and take their work arrays from their callers."""
     buf = np.empty(size + 7)
     skip = (-(buf.ctypes.data // 8)) % 8  # elements to the next 64-byte boundary
-    return buf[skip:skip + size]
+    out = buf[skip:skip + size]
+    if fill is not None:
+        out.fill(fill)
+    return out
