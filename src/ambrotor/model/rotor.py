@@ -470,14 +470,28 @@ def unbalance_phase_flat(t, p, phase, n):
 
 
 # The 2-D wrappers' compiled entries, one per layout (a program compiles only the one it
-# uses; the layout is a constant in each, so the other's code is not even generated).
+# uses; the layout is a constant in each, so the other's code is not even generated). They
+# take one column at a time, as a block of width 1: the physics compiled for the single
+# run (plant_rhs_flat, control_voltages_flat_call with n = 1) then serves them too, where
+# a run-time block width compiled all of it once more (3-10 s of a report's first run).
 @njit(**JIT_SPLICE)
 def _control_2d(y, p, u, t, ext):
-    n = y.shape[1]
-    phase = np.empty(4 * n)
-    unbalance_phase_flat(t, p.reshape(-1), phase, n)
-    control_voltages_flat(phase, y.reshape(-1), p.reshape(-1), np.zeros(4 * n), u.reshape(-1),
-                          n, ext)
+    ns = y.shape[0]
+    n_params = p.shape[0]
+    phase = np.empty(4)
+    yk = np.empty(ns)
+    pk = np.empty(n_params)
+    meas = np.zeros(4)
+    uk = np.empty(4)
+    for k in range(y.shape[1]):
+        for j in range(ns):
+            yk[j] = y[j, k]
+        for j in range(n_params):
+            pk[j] = p[j, k]
+        unbalance_phase_flat(t, pk, phase, 1)
+        control_voltages_flat_call(phase, yk, pk, meas, uk, 1, ext)
+        for j in range(4):
+            u[j, k] = uk[j]
 
 
 _control_2d_base, _control_2d_ext = layout_entries(_control_2d, globals(), "_control_2d_base",
@@ -486,9 +500,25 @@ _control_2d_base, _control_2d_ext = layout_entries(_control_2d, globals(), "_con
 
 @njit(**JIT_SPLICE)
 def _plant_2d(phase, y, u, p, dy, ext):
-    n = y.shape[1]
-    plant_rhs_flat(phase.reshape(-1), y.reshape(-1), u.reshape(-1), p.reshape(-1),
-                   np.zeros(4 * n), dy.reshape(-1), n, ext)
+    ns = y.shape[0]
+    n_params = p.shape[0]
+    phk = np.empty(4)
+    yk = np.empty(ns)
+    uk = np.empty(4)
+    pk = np.empty(n_params)
+    meas = np.zeros(4)
+    dk = np.empty(ns)
+    for k in range(y.shape[1]):
+        for j in range(4):
+            phk[j] = phase[j, k]
+            uk[j] = u[j, k]
+        for j in range(ns):
+            yk[j] = y[j, k]
+        for j in range(n_params):
+            pk[j] = p[j, k]
+        plant_rhs_flat(phk, yk, uk, pk, meas, dk, 1, ext)
+        for j in range(ns):
+            dy[j, k] = dk[j]
 
 
 _plant_2d_base, _plant_2d_ext = layout_entries(_plant_2d, globals(), "_plant_2d_base",
@@ -532,10 +562,13 @@ def plant_rhs_phase(phase, y, u, p, dy):
     (_plant_2d_ext if has_extension_rows(y, p) else _plant_2d_base)(phase, y, u, p, dy)
 
 
-@njit(**JIT)
 def unbalance_phase(t, p, phase):
-    """Unbalance and injection phases of each run into ``phase`` (4, M); t in s."""
-    unbalance_phase_flat(t, p.reshape(-1), phase.reshape(-1), p.shape[1])
+    """Unbalance and injection phases of each run into ``phase`` (4, M); t in s.
+    (:func:`unbalance_phase_flat` run by Python, on whole rows: nothing to compile.)"""
+    m = p.shape[1]
+    flat = np.empty(4 * m)
+    unbalance_phase_flat.py_func(float(t), np.ascontiguousarray(p).reshape(-1), flat, m)
+    phase[...] = flat.reshape(4, m)
 
 
 def plant_rhs(t, y, u, p, dy):
