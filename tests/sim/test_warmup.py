@@ -16,31 +16,56 @@ from ambrotor.sim import warmup
 # already, so only a new process shows what warm_late_kernels itself makes ready.
 FRESH_PROCESS_CHECK = """
 import sys
-from ambrotor.solvers import rk4 as integrate
+from ambrotor.solvers import parallel, rk4 as integrate
 from ambrotor.sim import warmup
 from ambrotor import Scenario, Solver, parse_config
 from ambrotor.sim.pack import pack_run
 from ambrotor.config.machine import tomllib
 from ambrotor.model import rotor
+from ambrotor.solvers.stages import BLOCK
 config = parse_config(tomllib.loads(sys.stdin.read()))
 sampled = Solver.from_config(config).sampled  # the kernels of the config's control
-gains = rotor.gain_structure(pack_run(config, Scenario("step", "xc", 1e-5))[0][:, None], 1)
+p = pack_run(config, Scenario("step", "xc", 1e-5))[0][:, None]
+gains = rotor.gain_structure(p, 1)
 ext_rk4 = integrate.RK4_COLUMNS[True, sampled, gains]
 base_rk4 = integrate.RK4_COLUMNS[False, sampled, gains]
-assert not ext_rk4.signatures and not rotor._plant_2d_base.signatures
-warmup.warm_late_kernels(config)
-print(bool(ext_rk4.signatures), bool(rotor._plant_2d_base.signatures),
-      bool(rotor._plant_2d_ext.signatures), bool(base_rk4.signatures))
+batch = parallel.RK4_BLOCKS[False, sampled, rotor.gain_structure(p, BLOCK)]
+assert not ext_rk4.signatures and not batch.signatures and not rotor._plant_2d_ext.signatures
+stages = []
+warmup.warm_late_kernels(config, done=stages.append)
+print(bool(ext_rk4.signatures), bool(rotor._plant_2d_ext.signatures), bool(batch.signatures),
+      bool(rotor._plant_2d_base.signatures), bool(base_rk4.signatures), ",".join(stages))
 """
 
 
-def test_warm_late_kernels_readies_the_24_row_kernel_and_both_linearisations(l75):
+def test_warm_late_kernels_readies_the_batch_and_the_24_row_kernels_in_stages(l75):
     done = subprocess.run([sys.executable, "-c", FRESH_PROCESS_CHECK], capture_output=True,
                           input=dump_config(l75).encode(), timeout=600)
     assert done.returncode == 0, done.stderr.decode()[-2000:]
-    ext_rk4, lin16, lin24, base_rk4 = done.stdout.decode().split()
-    assert (ext_rk4, lin16, lin24) == ("True", "True", "True")
-    assert base_rk4 == "False", "the 16-row single-run kernel is left to the report itself"
+    ext_rk4, lin24, batch, lin16, base_rk4, stages = done.stdout.decode().split()
+    assert (ext_rk4, lin24, batch) == ("True", "True", "True")
+    assert stages == ",".join(warmup.STAGES)
+    # left to the report itself: its first single run, and the 16-row linearisation that
+    # reuses that run's compiled physics
+    assert (lin16, base_rk4) == ("False", "False")
+
+
+@pytest.mark.skipif(warmup.available_cpus() < 2, reason="no second process with one CPU")
+def test_the_report_waits_for_each_stage_the_second_process_reports(l75):
+    proc = warmup.start_background_warmup(l75)
+    try:
+        assert warmup.wait_until_warm("batch", timeout=600)
+        assert warmup.wait_until_warm("24-row", timeout=600)
+        assert warmup.wait_until_warm("batch", timeout=0.0), "a stage once ready stays ready"
+    finally:
+        assert warmup.finish_warmup(proc, timeout=600) == 0
+    assert not warmup.wait_until_warm("batch", timeout=0.0), "no warm-up runs: no waiting"
+
+
+def test_waiting_without_a_warm_up_returns_at_once():
+    assert warmup.wait_until_warm("24-row") is False
+    with pytest.raises(ValueError, match="unknown warm-up stage"):
+        warmup.wait_until_warm("everything")
 
 
 @pytest.mark.skipif(warmup.available_cpus() < 2, reason="no second process with one CPU")

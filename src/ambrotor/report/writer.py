@@ -33,6 +33,7 @@ from ..model.linear import closed_loop_matrix, static_equilibrium
 from ..sim import plots
 from ..sim.pack import pack_run
 from ..sim.simulate import simulate, simulate_bearing
+from ..sim.warmup import wait_until_warm
 from ..sweep import report as sweep_report
 from .claims import assemble_results
 from .common import ReportData
@@ -176,6 +177,9 @@ def compute_report(config, progress=None) -> ReportData:
     tick("1-DOF models")
 
     # --- stability limits -------------------------------------------------------------
+    # (the batch kernel: compiled by the CLI's second process, if one runs, see
+    # ambrotor.sim.warmup; waiting for it costs less than compiling it twice at once)
+    wait_until_warm("batch")
     limits = {name: stability_limit(config, BUILTIN_SCENARIOS[name])
               for name in ("fig9_step", "fig9_impulse", "fig10_step", "fig10_impulse")}
     tick("stability limits")
@@ -191,20 +195,30 @@ def compute_report(config, progress=None) -> ReportData:
         load_eq_max_real, load_eq_current = None, None
     tick("load equilibrium")
 
-    extra = hardware_sections(config, runs, figures)
-    tick("as-built hardware, controllers, capacity")
-
     # --- speed, ISO 14839-3, run-up and sweeps: each module builds its own section ------
+    # (computed before the hardware sections below, whose 24-row kernels, of the PID's
+    # derivative filter and the exact coils, the CLI's second process compiles meanwhile:
+    # see ambrotor.sim.warmup; figures and results keep the page's order)
     analyses = {}
+    analysis_figures = {}
+    analysis_results = {}
     for key in ANALYSIS_SECTIONS:
         section = _SECTION_BUILDERS[key](config)
         if section is None:  # (the flexible rotor's section, for a rigid rotor)
             tick(key)
             continue
-        figures.update(section["figures"])
-        extra["results"][key] = section["results"]
+        analysis_figures.update(section["figures"])
+        analysis_results[key] = section["results"]
         analyses[key] = section.get("result")
         tick(key)
+
+    hardware_figures = {}
+    wait_until_warm("24-row")
+    extra = hardware_sections(config, runs, hardware_figures)
+    tick("as-built hardware, controllers, capacity")
+    figures.update(hardware_figures)
+    figures.update(analysis_figures)
+    extra["results"].update(analysis_results)
 
     # --- the design review, from the results above ------------------------------------
     verdicts = design_review(config, campbell=analyses["campbell"],
