@@ -50,7 +50,7 @@ import math
 
 import numpy as np
 
-from .bending import bending_at, bending_rates, bending_scratch, holds_bending
+from .bending import bending_at, bending_rates, bending_scratch, holds_bending, n_bending
 from .extension import coil2_states, extension_control, extension_rates
 from .jit import JIT, JIT_INLINE, JIT_SPLICE, either, layout_entries, njit, when
 from .kinematics import lever_displacements
@@ -80,7 +80,6 @@ from .layout import (
     P_JA,
     P_K0,
     P_KMAT,
-    P_NMODES,
     P_OMEGA,
     P_R,
     P_REF_PH,
@@ -587,6 +586,7 @@ def closed_loop_rhs(t, y, p, u, dy):
     plant_rhs(t, y, u, p, dy)
 
 
+@njit(**JIT)
 def local_displacements(states, p, out):
     """Local displacements x_A, x_B, y_A, y_B (m) of a recorded time series.
 
@@ -601,22 +601,17 @@ def local_displacements(states, p, out):
 
     Notes
     -----
-    NumPy, on whole columns (the kinematics' own function, :func:`lever_displacements`,
-    takes arrays): compiling it would cost a first run 0.4 s for a few microseconds of
-    work.
+    Compiled: with NumPy on the columns (tried) it took 0.1 ms for the 10 001 samples of a
+    1 s run against 0.02 ms, 3 % of the run; compiling it costs a first run 0.4 s.
     """
     a = p[P_A]
     b = p[P_B]
-    xa, xb, ya, yb = lever_displacements.py_func(states[:, S_XC], states[:, S_YC],
-                                                 states[:, S_TH], states[:, S_PH], a, b)
-    out[:, 0] = xa
-    out[:, 1] = xb
-    out[:, 2] = ya
-    out[:, 3] = yb
-    # (the Python functions, not their dispatchers: no compilation)
-    nb = int(p[P_NMODES]) if holds_bending.py_func(states.shape[1]) else 0
-    for j in range(nb):  # the bending at the bearings (flexible rotor)
-        out[:, 0] += p[P_FLEX_A + j] * states[:, S_EX + j]
-        out[:, 1] += p[P_FLEX_B + j] * states[:, S_EX + j]
-        out[:, 2] += p[P_FLEX_A + j] * states[:, S_EY + j]
-        out[:, 3] += p[P_FLEX_B + j] * states[:, S_EY + j]
+    nb = n_bending(p, 0, 1, states.shape[1])
+    for i in range(states.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = lever_displacements(
+            states[i, S_XC], states[i, S_YC], states[i, S_TH], states[i, S_PH], a, b)
+        for j in range(nb):  # the bending at the bearings (flexible rotor)
+            out[i, 0] += p[P_FLEX_A + j] * states[i, S_EX + j]
+            out[i, 1] += p[P_FLEX_B + j] * states[i, S_EX + j]
+            out[i, 2] += p[P_FLEX_A + j] * states[i, S_EY + j]
+            out[i, 3] += p[P_FLEX_B + j] * states[i, S_EY + j]

@@ -18,6 +18,8 @@ damps a free oscillation by about (h omega)^6 / 144 per step."""
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 from ..model.bending import (
@@ -398,13 +400,31 @@ def rk4_block(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec
     again for everything it links in (about 0.8 s of a first run with an empty cache).
     """
     entry = RK4_COLUMNS[has_extension_rows(y, p), bool(sampled), gain_structure(p, 1)]
-    ns = y.shape[0]
     if out is None:
         out = np.empty((metrics.N_INDICES, y.shape[1]))
-    single = (np.empty(ns), np.empty(p.shape[0]), np.empty(spec.shape[0]),
-              np.empty(acc.shape[0]), np.empty(metrics.N_INDICES))
-    entry(y, p, spec, n_samples, dt, substeps, ctl, acc, rec_y, rec_u, out, rk4_work(1, ns),
-          single)
+    work, single = _single_work(y.shape[0], p.shape[0], spec.shape[0], acc.shape[0])
+    entry(y, p, spec, n_samples, dt, substeps, ctl, acc, rec_y, rec_u, out, work, single)
+
+
+_SINGLE_WORK = threading.local()
+
+
+def _single_work(ns, n_params, n_spec, n_acc):
+    """The single run's work arrays (:func:`rk4_work` for one run, and one run's state,
+    parameters, spec, accumulators and indices), kept per thread and shape: allocating
+    them at every call cost about 50 us, 2 % of a 1 s run. The rows the kernel reads
+    before writing (see :func:`rk4_work`) are zeroed again at each call."""
+    cache = _SINGLE_WORK.__dict__
+    key = (ns, n_params, n_spec, n_acc)
+    held = cache.get(key)
+    if held is None:
+        held = cache[key] = (rk4_work(1, ns), (np.empty(ns), np.empty(n_params),
+                                                np.empty(n_spec), np.empty(n_acc),
+                                                np.empty(metrics.N_INDICES)))
+    else:
+        for a in held[0][:3]:
+            a.fill(0.0)
+    return held
 
 
 @njit(**JIT_SPLICE)
