@@ -50,7 +50,7 @@ import math
 
 import numpy as np
 
-from .bending import bending_at, bending_rates, bending_scratch, holds_bending, n_bending
+from .bending import bending_at, bending_rates, bending_scratch, holds_bending
 from .extension import coil2_states, extension_control, extension_rates
 from .jit import JIT, JIT_INLINE, JIT_SPLICE, either, layout_entries, njit, when
 from .kinematics import lever_displacements
@@ -80,6 +80,7 @@ from .layout import (
     P_JA,
     P_K0,
     P_KMAT,
+    P_NMODES,
     P_OMEGA,
     P_R,
     P_REF_PH,
@@ -586,7 +587,6 @@ def closed_loop_rhs(t, y, p, u, dy):
     plant_rhs(t, y, u, p, dy)
 
 
-@njit(**JIT)
 def local_displacements(states, p, out):
     """Local displacements x_A, x_B, y_A, y_B (m) of a recorded time series.
 
@@ -601,12 +601,21 @@ def local_displacements(states, p, out):
 
     Notes
     -----
-    Compiled: with NumPy on the columns (tried) it took 0.1 ms for the 10 001 samples of a
-    1 s run against 0.02 ms, 3 % of the run; compiling it costs a first run 0.4 s.
+    The loop is compiled (:func:`_local_displacements`): with NumPy on the columns
+    (tried) it took 0.1 ms for the 10 001 samples of a 1 s run against 0.02 ms, 3 % of
+    the run. The count of bending modes (:func:`~ambrotor.model.bending.n_bending`) is
+    read here, with :func:`~ambrotor.model.bending.holds_bending`'s Python function: no
+    compilation of those two for it (0.2 s of a first run).
     """
+    nb = int(p[P_NMODES]) if holds_bending.py_func(states.shape[1]) else 0
+    _local_displacements(states, p, out, nb)
+
+
+@njit(**JIT)
+def _local_displacements(states, p, out, nb):
+    """:func:`local_displacements` with ``nb`` bending modes per plane."""
     a = p[P_A]
     b = p[P_B]
-    nb = n_bending(p, 0, 1, states.shape[1])
     for i in range(states.shape[0]):
         out[i, 0], out[i, 1], out[i, 2], out[i, 3] = lever_displacements(
             states[i, S_XC], states[i, S_YC], states[i, S_TH], states[i, S_PH], a, b)

@@ -333,8 +333,9 @@ def _rk4_core(step_fn, sample_control, y, p, spec, acc, n, n_samples, dt, subste
         # (with a computation delay nothing is computed yet: the amplifier holds the bias)
         control_block(per_axis, ph1, y, p, meas, u, n, ext)
     update_metrics(0.0, dt, y, p, spec, acc, n, ext)
-    record(0, y, u, p, rec_y, rec_u, n)
     step = 0
+    # (the sample number a run-time integer, as below: a literal 0 compiled record twice)
+    record(step, y, u, p, rec_y, rec_u, n)
     for i in range(n_samples):
         if step % PHASE_RESYNC == 0:
             unbalance_phase_flat(step * h, p, ph1, n)
