@@ -395,10 +395,11 @@ def rk4_block(y, p, spec, n_samples, dt, substeps, sampled, ctl, acc, rec_y, rec
 
     Notes
     -----
-    The work arrays are allocated here, with NumPy, and the compiled entry is the kernel
-    itself, without the numba runtime: an entry that allocated them would be a compiled
-    layer of its own above the kernel, and numba optimises and generates machine code
-    again for everything it links in (about 0.8 s of a first run with an empty cache).
+    The work arrays are allocated here, with NumPy (kept per thread, :func:`_single_work`),
+    and the compiled entry is the kernel itself, without the numba runtime: an entry that
+    allocated them would be a compiled layer of its own above the kernel, and numba
+    optimises and generates machine code again for everything it links in (about 0.8 s of
+    a first run with an empty cache).
     """
     entry = RK4_COLUMNS[has_extension_rows(y, p), bool(sampled), gain_structure(p, 1)]
     if out is None:
