@@ -200,7 +200,7 @@ def _leftovers(parent, out):
 
 
 def test_error_while_computing_leaves_no_files(tmp_path, monkeypatch, l75):
-    def broken(config, progress=None):
+    def broken(config, progress=None, renderer=None):
         raise RuntimeError("solver exploded")
 
     monkeypatch.setattr(report, "compute_report", broken)
@@ -212,7 +212,7 @@ def test_error_while_computing_leaves_no_files(tmp_path, monkeypatch, l75):
 
 
 def test_error_while_computing_through_the_cli(tmp_path, monkeypatch, cli):
-    def broken(config, progress=None):
+    def broken(config, progress=None, renderer=None):
         raise ScenarioError("no equilibrium under the load")
 
     monkeypatch.setattr(report, "compute_report", broken)
@@ -230,7 +230,8 @@ def test_error_while_writing_leaves_the_folder_as_it_was(tmp_path, monkeypatch, 
     out = tmp_path / "report"
     out.mkdir()
     (out / "report.html").write_text("the previous report", encoding="utf-8")
-    monkeypatch.setattr(report, "compute_report", lambda config, progress=None: _stub_data())
+    monkeypatch.setattr(report, "compute_report",
+                        lambda config, progress=None, renderer=None: _stub_data())
     if where == "html":
         def broken(config, data):
             raise RuntimeError("template error")
@@ -241,7 +242,8 @@ def test_error_while_writing_leaves_the_folder_as_it_was(tmp_path, monkeypatch, 
         def broken_savefig(*args, **kwargs):
             raise RuntimeError("renderer error")
         data.figures["b"].savefig = broken_savefig
-        monkeypatch.setattr(report, "compute_report", lambda config, progress=None: data)
+        monkeypatch.setattr(report, "compute_report",
+                            lambda config, progress=None, renderer=None: data)
     with pytest.raises(RuntimeError):
         report.write_report(l75, out)
     assert [p.name for p in out.iterdir()] == ["report.html"]
@@ -251,7 +253,8 @@ def test_error_while_writing_leaves_the_folder_as_it_was(tmp_path, monkeypatch, 
 
 def test_stub_report_is_written_completely(tmp_path, monkeypatch, l75):
     """The control case of the tests above: without a failure the stub is written."""
-    monkeypatch.setattr(report, "compute_report", lambda config, progress=None: _stub_data())
+    monkeypatch.setattr(report, "compute_report",
+                        lambda config, progress=None, renderer=None: _stub_data())
     monkeypatch.setattr(report, "render_html", lambda config, data: "<html></html>")
     out = tmp_path / "nested" / "report"
     path = report.write_report(l75, out)
@@ -265,7 +268,8 @@ def test_error_while_moving_into_place_leaves_the_folder_as_it_was(tmp_path, mon
     out = tmp_path / "report"
     out.mkdir()
     (out / "report.html").write_text("the previous report", encoding="utf-8")
-    monkeypatch.setattr(report, "compute_report", lambda config, progress=None: _stub_data())
+    monkeypatch.setattr(report, "compute_report",
+                        lambda config, progress=None, renderer=None: _stub_data())
     monkeypatch.setattr(report, "render_html", lambda config, data: "<html>new</html>")
     real_replace = os.replace
     calls = []

@@ -99,3 +99,25 @@ def test_a_second_process_that_cannot_start_leaves_the_report_without_it(l75, mo
     monkeypatch.setattr(warmup, "available_cpus", lambda: 2)
     monkeypatch.setattr(sys, "executable", "/nonexistent/python")
     assert warmup.start_background_warmup(l75) is None
+
+
+def test_the_wait_does_the_work_it_is_given_until_none_is_left(monkeypatch):
+    # a stand-in for the second process: reports the stage after half a second
+    proc = subprocess.Popen([sys.executable, "-c",
+                             "import time; time.sleep(0.5); print('24-row', flush=True)"],
+                            stdout=subprocess.PIPE)
+    monkeypatch.setitem(warmup._ACTIVE, "proc", proc)
+    monkeypatch.setitem(warmup._ACTIVE, "ready", set())
+    calls = []
+
+    def work():
+        calls.append(1)
+        return len(calls) < 3  # three pieces of work, then none left
+
+    try:
+        assert warmup.wait_until_warm("24-row", timeout=60, while_waiting=work)
+    finally:
+        proc.wait(30)
+    assert len(calls) == 3, "worked while the stage was not ready, and stopped when done"
+    # a stage already ready: no waiting, no work
+    assert warmup.wait_until_warm("24-row", while_waiting=work) and len(calls) == 3

@@ -20,7 +20,8 @@ from ..config.machine import dump_config
 from ..model.layout import COORDINATES
 from ..sim.results import Indices
 
-__all__ = ["render_html", "render_section", "figure_png", "environment", "SECTIONS"]
+__all__ = ["render_html", "render_section", "figure_png", "figure_svg", "FigureFiles",
+           "environment", "SECTIONS"]
 
 SECTIONS = ("flexible", "campbell", "sensitivity", "runup", "sweep")
 """Sections of analyses rendered from their own template (``section_KEY.html.j2``)."""
@@ -96,6 +97,46 @@ def figure_png(fig, dpi: int = 110) -> bytes:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
     return buf.getvalue()
+
+
+def figure_svg(fig) -> bytes:
+    """A matplotlib Figure as SVG bytes."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="svg")
+    return buf.getvalue()
+
+
+class FigureFiles:
+    """The report's figures as PNG (110 dpi) and SVG bytes, each rendered once: while the
+    report waits for the second process's kernels (:meth:`render_next`, one figure a
+    call), or at the end (:meth:`files`). Rendering is a fifth of a cold report's time
+    and would otherwise follow everything else. A figure is rendered as it is when its
+    turn comes: the report does not change a figure once it is made."""
+
+    def __init__(self):
+        self.pending = {}  # stem -> Figure, in the order they were made
+        self.done = {}  # stem -> (png, svg)
+
+    def add(self, figures: dict) -> None:
+        """Queue ``figures`` (stem -> Figure) not yet rendered."""
+        for stem, fig in figures.items():
+            if stem not in self.done:
+                self.pending.setdefault(stem, fig)
+
+    def render_next(self) -> bool:
+        """Render the next queued figure; whether any is left."""
+        if self.pending:
+            stem = next(iter(self.pending))
+            fig = self.pending.pop(stem)
+            self.done[stem] = (figure_png(fig, dpi=110), figure_svg(fig))
+        return bool(self.pending)
+
+    def files(self, figures: dict) -> dict:
+        """stem -> (png, svg) of ``figures``, rendering those not rendered yet."""
+        self.add(figures)
+        while self.render_next():
+            pass
+        return {stem: self.done[stem] for stem in figures}
 
 
 _ENV = None

@@ -38,7 +38,7 @@ from ..sweep import report as sweep_report
 from .claims import assemble_results
 from .common import ReportData
 from .hardware import hardware_sections
-from .render import figure_png, render_html
+from .render import FigureFiles, render_html
 
 __all__ = ["compute_report", "write_report", "ReportData"]
 
@@ -83,7 +83,7 @@ def _rotor_linear_step(p) -> dict:
     return {"overshoot": info["Overshoot"] / 100.0, "settling_time": info["SettlingTime"]}
 
 
-def compute_report(config, progress=None) -> ReportData:
+def compute_report(config, progress=None, renderer=None) -> ReportData:
     """Run every analysis of the report on ``config``.
 
     Parameters
@@ -91,6 +91,9 @@ def compute_report(config, progress=None) -> ReportData:
     config : MachineConfig
     progress : callable, optional
         Called as ``progress(step_label, done, total)``.
+    renderer : FigureFiles, optional
+        Renders the figures made so far while the report waits for the second process's
+        kernels (:func:`~ambrotor.sim.warmup.wait_until_warm`).
 
     Returns
     -------
@@ -213,7 +216,10 @@ def compute_report(config, progress=None) -> ReportData:
         tick(key)
 
     hardware_figures = {}
-    wait_until_warm("24-row")
+    if renderer is not None:
+        renderer.add(figures)
+        renderer.add(analysis_figures)
+    wait_until_warm("24-row", while_waiting=renderer.render_next if renderer else None)
     extra = hardware_sections(config, runs, hardware_figures)
     tick("as-built hardware, controllers, capacity")
     figures.update(hardware_figures)
@@ -255,16 +261,16 @@ def write_report(config, out_dir, progress=None) -> Path:
 
     matplotlib.use("Agg", force=False)
     out_dir = Path(out_dir)
-    data = compute_report(config, progress=progress)
+    renderer = FigureFiles()
+    data = compute_report(config, progress=progress, renderer=renderer)
     parent = out_dir.resolve().parent
     parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=parent))
     try:
-        for stem, fig in data.figures.items():
-            png = figure_png(fig, dpi=110)
+        for stem, (png, svg) in renderer.files(data.figures).items():
             (tmp / f"{stem}.png").write_bytes(png)
             data.images[stem] = png
-            fig.savefig(tmp / f"{stem}.svg")
+            (tmp / f"{stem}.svg").write_bytes(svg)
         (tmp / "results.json").write_text(json.dumps(data.results, indent=2, default=float),
                                           encoding="utf-8")
         (tmp / "report.html").write_text(render_html(config, data), encoding="utf-8")

@@ -118,7 +118,7 @@ _ACTIVE: dict = {"proc": None, "ready": set()}
 """The warm-up process started last in this process, and the stages it has reported."""
 
 
-def wait_until_warm(stage: str, timeout: float = 300.0) -> bool:
+def wait_until_warm(stage: str, timeout: float = 300.0, while_waiting=None) -> bool:
     """Wait until the running warm-up process (:func:`start_background_warmup`) has made
     the kernels of ``stage`` (one of :data:`STAGES`) ready, or has ended.
 
@@ -131,6 +131,10 @@ def wait_until_warm(stage: str, timeout: float = 300.0) -> bool:
     stage : str
     timeout : float
         Seconds to wait at most (then the caller goes on, compiling what it needs).
+    while_waiting : callable, optional
+        Work for the wait: called, with no argument, while the stage is not ready, each
+        call a short piece of work that returns whether more is left (the report renders
+        one figure a call).
 
     Returns
     -------
@@ -145,10 +149,17 @@ def wait_until_warm(stage: str, timeout: float = 300.0) -> bool:
     if proc is None or proc.stdout is None:
         return False
     deadline = time.monotonic() + timeout
+    working = while_waiting is not None
     while stage not in ready:
         left = deadline - time.monotonic()
-        if left <= 0 or not select.select([proc.stdout], [], [], left)[0]:
+        if left <= 0:
             return False
+        # (with work left, only look whether the process has said more, then work)
+        if not select.select([proc.stdout], [], [], 0.0 if working else left)[0]:
+            if not working:
+                return False
+            working = bool(while_waiting())
+            continue
         line = proc.stdout.readline()
         if not line:  # ended (or stopped) before that stage
             _ACTIVE["proc"] = None
