@@ -47,7 +47,8 @@ from .layout import (
 
 __all__ = ["bending_at", "bending_rates", "bending_scratch", "holds_bending", "kept_modes",
            "n_bending",
-           "modal_propagators", "N_PROPAGATOR", "PROPAGATOR_SIZE"]
+           "modal_propagators", "N_PROPAGATOR", "PROPAGATOR_SIZE", "ROW_E", "ROW_F", "ROW_Q",
+           "ROW_R", "ROW_P1", "ROW_P2", "ROW_P3"]
 
 
 @njit(**JIT_INLINE)
@@ -293,8 +294,12 @@ def _matrix(f, alpha, wd, omega2, out, at, n, column):
     out[at + 3 * n] = fr - fi * alpha
 
 
-PROPAGATOR_ROWS = (0, 4, 8, 10, 12, 14, 16)
-"""First row of each of E, F, Q, R, P1, P2, P3 in a mode's :data:`N_PROPAGATOR` rows."""
+ROW_E, ROW_F, ROW_Q, ROW_R, ROW_P1, ROW_P2, ROW_P3 = 0, 4, 8, 10, 12, 14, 16
+"""First row of each of E, F (whole matrices) and Q, R, P1, P2, P3 (second columns) in a
+mode's :data:`N_PROPAGATOR` rows (the integrator, solvers.rk4, reads them by these)."""
+
+PROPAGATOR_ROWS = (ROW_E, ROW_F, ROW_Q, ROW_R, ROW_P1, ROW_P2, ROW_P3)
+"""The same, in the order :func:`modal_propagators` computes them."""
 
 
 @njit(**JIT_KERNEL)

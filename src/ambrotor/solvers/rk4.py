@@ -25,6 +25,13 @@ import numpy as np
 from ..model.bending import (
     N_PROPAGATOR,
     PROPAGATOR_SIZE,
+    ROW_E,
+    ROW_F,
+    ROW_P1,
+    ROW_P2,
+    ROW_P3,
+    ROW_Q,
+    ROW_R,
     holds_bending,
     kept_modes,
     modal_propagators,
@@ -168,24 +175,24 @@ def _stage_plane(stage, y, kst, ytmp, incr, lin, n, k, r, e, v, g):
     ``r``, its coordinate and rate rows ``e``, ``v``, its scratch rows of g at ``g``."""
     nv = kst[v + k]
     if stage == 3:
-        ee, ev = _mat(lin, r, n, k, y[e + k], y[v + k])
-        qe, qv = _col(lin, r + 8 * n, n, k, nv)
+        ee, ev = _mat(lin, r + ROW_E * n, n, k, y[e + k], y[v + k])
+        qe, qv = _col(lin, r + ROW_Q * n, n, k, nv)
         ytmp[e + k] = ee + lin[g + k] + 2.0 * qe
         ytmp[v + k] = ev + lin[g + n + k] + 2.0 * qv
     else:
-        fe, fv = _mat(lin, r + 4 * n, n, k, y[e + k], y[v + k])
-        qe, qv = _col(lin, r + 8 * n, n, k, nv)
+        fe, fv = _mat(lin, r + ROW_F * n, n, k, y[e + k], y[v + k])
+        qe, qv = _col(lin, r + ROW_Q * n, n, k, nv)
         ytmp[e + k] = fe + qe
         ytmp[v + k] = fv + qv
     if stage == 1:
-        ie, iv = _col(lin, r + 12 * n, n, k, nv)
+        ie, iv = _col(lin, r + ROW_P1 * n, n, k, nv)
         incr[e + k] = ie
         incr[v + k] = iv
-        ge, gv = _col(lin, r + 10 * n, n, k, nv)
+        ge, gv = _col(lin, r + ROW_R * n, n, k, nv)
         lin[g + k] = ge
         lin[g + n + k] = gv
     else:
-        ie, iv = _col(lin, r + 14 * n, n, k, nv)
+        ie, iv = _col(lin, r + ROW_P2 * n, n, k, nv)
         incr[e + k] += ie
         incr[v + k] += iv
 
@@ -206,6 +213,7 @@ def _modal_stage(stage, y, kst, ytmp, incr, lin, n, nb):
         ey, vy = _mode_rows(i, 1, n)
         gx = (PROPAGATOR_SIZE + 4 * i) * n  # the scratch rows of g
         gy = gx + 2 * n
+        # (a loop per stage: the stage a constant in each, no choice inside the loop)
         if stage == 1:
             for k in range(n):
                 _stage_plane(1, y, kst, ytmp, incr, lin, n, k, r, ex, vx, gx)
@@ -233,8 +241,8 @@ def _modal_update(y, kst, incr, lin, frozen, n, nb):
             for k in range(n):
                 ye = y[e + k]
                 yv = y[v + k]
-                ee, ev = _mat(lin, r, n, k, ye, yv)
-                pe, pv = _col(lin, r + 16 * n, n, k, kst[v + k])
+                ee, ev = _mat(lin, r + ROW_E * n, n, k, ye, yv)
+                pe, pv = _col(lin, r + ROW_P3 * n, n, k, kst[v + k])
                 active = frozen[k] != 0.0
                 y[e + k] = ee + incr[e + k] + pe if active else ye
                 y[v + k] = ev + incr[v + k] + pv if active else yv
